@@ -132,11 +132,15 @@ class BeamLine:
         Points outside the line get the mask ``inside`` False (and zero shape functions).
         """
         x = np.asarray(x, dtype=float)
+        element = np.searchsorted(self.node_x, x, side="right") - 1
+        np.minimum(element, self.lengths.size - 1, out=element)
+        np.maximum(element, 0, out=element)
+        length = self.lengths[element]
+        xi = (x - self.node_x[element]) / length
+        N = shape_functions(xi, length, 0.0 if self.euler_bernoulli else self.phi[element])
         inside = (x >= self.node_x[0]) & (x <= self.node_x[-1])
-        element = np.clip(np.searchsorted(self.node_x, x, side="right") - 1, 0, self.lengths.size - 1)
-        xi = (x - self.node_x[element]) / self.lengths[element]
-        N = shape_functions(xi, self.lengths[element], 0.0 if self.euler_bernoulli else self.phi[element])
-        N[~inside] = 0.0
+        if not inside.all():
+            N[~inside] = 0.0
         return element, self.element_dofs[element], N, inside
 
     def sampler(self, x: np.ndarray):

@@ -29,6 +29,7 @@ from ttbi_common.constants import GRAVITY_MPS2
 from ttbi_common.newmark import NewmarkIntegrator
 
 from .beam_elements import BeamLine, element_mass, element_stiffness, shear_parameter
+from .rail_interface import RailInterface
 from .track_bridge_scenario import BridgeParameters, SensorParameters, TrackParameters
 
 _MERGE_TOL_M = 1e-6
@@ -86,8 +87,9 @@ def _subdivide(nodes: np.ndarray, max_length: float) -> np.ndarray:
 class TrackBridgeModel:
     """Track and bridge as one linear structure, stepped by Newmark-beta.
 
-    The public methods are the track-bridge side of the STM contract (DESIGN.md): forces at
-    rail positions in, rail displacements at sample positions out, commit on convergence.
+    The public methods are the track-bridge side of the STM contract (DESIGN.md, ttbi_contact.stm):
+    predicted forces at rail positions in, displacements of the rail DOFs under the detection
+    zones out (with their flexibility for the step size), then a commit with the converged forces.
     """
 
     def __init__(self, track: TrackParameters, bridge: BridgeParameters, sensors: SensorParameters,
@@ -97,9 +99,14 @@ class TrackBridgeModel:
         self.sensors = sensors
         self._build()
         self.integrator = NewmarkIntegrator(self.M, self.C, self.K, beta, gamma)
-        self._tentative = None
-        self._tentative_step_index = None
         self._predictor = None
+        self._predictor_key = None
+        line_dofs = self.rail_line.element_dofs.ravel()
+        self._rail_dofs = np.unique(line_dofs[line_dofs >= 0])
+        self._rail_dof_position = -np.ones(self.n_dof, dtype=int)
+        self._rail_dof_position[self._rail_dofs] = np.arange(self._rail_dofs.size)
+        self._rail_flexibility = {}
+        self._flexibility_blocks = {}
         self._dead_load_state()
 
     # ------------------------------------------------------------------ assembly
@@ -304,32 +311,59 @@ class TrackBridgeModel:
         else:
             u1 = self.integrator.static_solve(self.load_vector(positions_next_m, forces_next_down_N))
             self.integrator.set_quasi_static_state(u, u1, delta_t)
-        self._tentative = None
+        self._predictor_key = None
 
-    def tentative_step(self, step: int, iteration: int, dt: float, positions_m, forces_down_N,
-                       sample_positions_m) -> np.ndarray:
-        """Tentative step n -> n+1 from the committed state under the given forces at t_{n+1}.
+    def rail_interface(self, sample_positions_m, force_positions_m) -> RailInterface:
+        """The rail DOFs under this step's detection zones and contact points (rail_interface.py)."""
+        return RailInterface(self.rail_line, sample_positions_m, force_positions_m)
 
-        Returns the rail displacement (m, upward) at ``sample_positions_m``. ``iteration`` is
-        informative only: every call starts again from the committed state.
-        """
-        if self._tentative_step_index != step or self._predictor is None or self._predictor[0] != dt:
-            self._predictor = (dt, self.integrator.predictor_rhs(dt))
-            self._tentative_step_index = step
-            self._sampler = self.rail_line.sampler(np.asarray(sample_positions_m, dtype=float))
-        rhs = self._predictor[1] + self.load_vector(positions_m, forces_down_N)
-        u_next = self.integrator.solve_displacement(dt, rhs)
-        self._tentative = (step, dt, u_next)
-        return self._sampler(u_next)
+    def _step_displacement(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
+        """u_{n+1} of step n -> n+1 from the committed state under nodal loads at t_{n+1}."""
+        if self._predictor_key != (step, dt):
+            self._predictor = self.integrator.predictor_rhs(dt)
+            self._predictor_key = (step, dt)
+        rhs = self._predictor.copy()
+        rhs[np.asarray(interface_dofs, dtype=int)] += interface_loads_N
+        return self.integrator.solve_displacement(dt, rhs)
 
-    def commit(self, step: int) -> None:
-        """Keep the last tentative state of ``step`` as the committed one."""
-        if self._tentative is None or self._tentative[0] != step:
-            raise RuntimeError(f"commit of step {step} without a tentative step")
-        _, dt, u_next = self._tentative
+    def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
+        """Tentative step n -> n+1 under the predicted contact forces, given as consistent nodal
+        loads on ``interface_dofs`` (N or N m: RailInterface.load_vector); returns the
+        displacements of those DOFs (m or rad). The state is not changed: :meth:`commit`
+        takes the converged loads."""
+        dofs = np.asarray(interface_dofs, dtype=int)
+        return self._step_displacement(step, dt, dofs, interface_loads_N)[dofs]
+
+    def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray:
+        """G = K_eff^-1 (step size dt) restricted to ``interface_dofs`` (m/N, rad/N, ...).
+
+        A fixed property of the structure for a step size: K_eff^-1 over all rail DOFs is
+        computed once per dt (one banded solve per rail DOF) and sliced for every step."""
+        dofs = np.asarray(interface_dofs, dtype=int)
+        key = (dt, dofs.tobytes())
+        block = self._flexibility_blocks.get(key)
+        if block is not None:
+            return block
+        full = self._rail_flexibility.get(dt)
+        if full is None:
+            unit = np.zeros((self.n_dof, self._rail_dofs.size))
+            unit[self._rail_dofs, np.arange(self._rail_dofs.size)] = 1.0
+            full = self.integrator.effective_solver(dt).solve(unit)[self._rail_dofs]
+            self._rail_flexibility[dt] = full
+        pos = self._rail_dof_position[dofs]
+        if np.any(pos < 0):
+            raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
+        if len(self._flexibility_blocks) > 256:      # the wheels have moved on: forget old blocks
+            self._flexibility_blocks.clear()
+        block = full[np.ix_(pos, pos)]
+        self._flexibility_blocks[key] = block
+        return block
+
+    def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
+        """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""
+        u_next = self._step_displacement(step, dt, interface_dofs, interface_loads_N)
         self.integrator.commit(self.integrator.complete_state(dt, u_next))
-        self._tentative = None
-        self._predictor = None
+        self._predictor_key = None
 
     # ------------------------------------------------------------------ sensors
     def sensor_readings(self, t_s: float | None = None) -> dict:

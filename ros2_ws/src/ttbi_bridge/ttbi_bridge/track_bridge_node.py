@@ -20,8 +20,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ttbi_common.newmark import newmark_parameters
-from ttbi_common.ros_support import (SENSOR_QOS, SERVICE_QOS, answer_handshake, as_numpy, float_array,
-                                     guarded_step, load_node_scenario, spin_node)
+from ttbi_common.ros_support import (SERVICE_QOS, answer_handshake, as_indices, as_numpy, create_sensor_publisher,
+                                     float_array, guarded_step, load_node_scenario, spin_node)
 from ttbi_common.sample_messages import bridge_sample_messages
 from ttbi_common.topics import (INTERFACE_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
                                 accel_topic, displacement_topic)
@@ -49,14 +49,11 @@ class TrackBridgeNode(Node):
         self.model = TrackBridgeModel(parse_track(scenario), bridge, parse_sensors(scenario, bridge), beta, gamma)
         m = self.model
         self.ballasted = m.track.model == "ballasted"
-        self.publishers_by_topic = {}
-        for name in m.station_names:
-            self.publishers_by_topic[accel_topic(name)] = self.create_publisher(Imu, accel_topic(name), SENSOR_QOS)
-            self.publishers_by_topic[displacement_topic(name)] = self.create_publisher(
-                PointStamped, displacement_topic(name), SENSOR_QOS)
+        topics = [(Imu, accel_topic(name)) for name in m.station_names]
+        topics += [(PointStamped, displacement_topic(name)) for name in m.station_names]
         if self.ballasted:
-            self.publishers_by_topic[INTERFACE_TOPIC] = self.create_publisher(InterfaceForce, INTERFACE_TOPIC,
-                                                                              SENSOR_QOS)
+            topics.append((InterfaceForce, INTERFACE_TOPIC))
+        self.publishers_by_topic = {topic: create_sensor_publisher(self, msg_type, topic) for msg_type, topic in topics}
         self.create_service(Handshake, TRACK_BRIDGE_HANDSHAKE_SERVICE, self.on_handshake, qos_profile=SERVICE_QOS)
         self.create_service(TrackBridgeStep, TRACK_BRIDGE_STEP_SERVICE, self.on_step, qos_profile=SERVICE_QOS)
         self.get_logger().info(f"ready: {m.n_dof} DOFs, stations {', '.join(m.station_names)}, "
@@ -75,15 +72,19 @@ class TrackBridgeNode(Node):
         forces = as_numpy(request.forces_n)
         if positions.size != forces.size:
             raise ValueError(f"force_positions_m has {positions.size} values, forces_n {forces.size}")
-        if request.mode == R.MODE_TENTATIVE:
+        if request.mode == R.MODE_PREDICT:
             if request.commit_before:
-                m.commit(request.step - 1)
-            rail = m.tentative_step(request.step, request.iteration, request.dt_s, positions, forces,
-                                    as_numpy(request.sample_positions_m))
-            response.rail_disp_m = float_array(rail)
+                dofs, loads = self._interface_loads(request.commit_interface_dofs, request.commit_interface_loads_n,
+                                                    "commit_interface")
+                m.commit(request.step - 1, request.commit_dt_s, dofs, loads)
+            if request.publish_sample:
+                self._publish_sample(request.commit_t_s, response)
+            dofs, loads = self._interface_loads(request.interface_dofs, request.interface_loads_n, "interface")
+            response.interface_disp_m = float_array(m.predict(request.step, request.dt_s, dofs, loads))
         elif request.mode == R.MODE_COMMIT:
             if request.step > 0:          # step 0: the static start state, nothing to commit
-                m.commit(request.step)
+                dofs, loads = self._interface_loads(request.interface_dofs, request.interface_loads_n, "interface")
+                m.commit(request.step, request.dt_s, dofs, loads)
             if request.publish_sample:
                 self._publish_sample(request.t_s, response)
         elif request.mode == R.MODE_STATIC_RESPONSE:
@@ -97,6 +98,15 @@ class TrackBridgeNode(Node):
                 m.set_static_state(positions, forces)
         else:
             raise ValueError(f"unknown mode {request.mode}")
+
+    def _interface_loads(self, dofs_field, loads_field, name: str):
+        dofs = as_indices(dofs_field)
+        loads = as_numpy(loads_field)
+        if dofs.size != loads.size:
+            raise ValueError(f"{name}_dofs has {dofs.size} values, {name}_loads_n {loads.size}")
+        if dofs.size and dofs.max() >= self.model.n_dof:
+            raise ValueError(f"{name}_dofs has DOF {int(dofs.max())}; the model has {self.model.n_dof} DOFs")
+        return dofs, loads
 
     def _publish_sample(self, t_s: float, response) -> None:
         m = self.model

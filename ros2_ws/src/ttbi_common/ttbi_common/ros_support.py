@@ -12,6 +12,7 @@ import sys
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .scenario import ScenarioError, load_scenario_file, scenario_hash
@@ -22,6 +23,18 @@ from .scenario import ScenarioError, load_scenario_file, scenario_hash
 # takes a moment) still gets the first samples. Volatile subscribers match too (no history).
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+def create_sensor_publisher(node, msg_type, topic: str):
+    """A publisher with SENSOR_QOS for a node of the lockstep loop, without QoS event handlers.
+
+    rclpy gives every publisher default event handlers (incompatible QoS and type warnings),
+    and the executor rebuilds its wait set with all of them before every callback: with the
+    track-bridge node's dozen sensor topics that was ~0.8 ms per lockstep exchange (profile in
+    BENCHMARKS.md). A mismatching subscriber still gets no data; only the warning is lost.
+    """
+    return node.create_publisher(msg_type, topic, SENSOR_QOS,
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
+
 # Lockstep services: reliable, one request at a time.
 SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -42,6 +55,20 @@ def as_numpy(field) -> np.ndarray:
     if isinstance(field, array.array):
         return np.frombuffer(field, dtype=np.float64).copy()
     return np.asarray(field, dtype=np.float64)
+
+
+def index_array(values) -> array.array:
+    """A uint32[] message field (DOF indices) from any sequence or numpy array."""
+    out = array.array("I")
+    out.frombytes(np.ascontiguousarray(values, dtype=np.uint32).tobytes())
+    return out
+
+
+def as_indices(field) -> np.ndarray:
+    """A uint32[] message field as a numpy array of int64 indices."""
+    if isinstance(field, array.array):
+        return np.frombuffer(field, dtype=np.uint32).astype(np.int64)
+    return np.asarray(field, dtype=np.int64)
 
 
 def load_node_scenario(node) -> tuple:

@@ -26,7 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ttbi_common.ros_support import SENSOR_QOS, SERVICE_QOS
+from ttbi_common.ros_support import SERVICE_QOS, create_sensor_publisher
 from ttbi_common.sample_messages import clock_message, wheel_force_message
 from ttbi_common.scenario import ScenarioError, load_scenario_file, scenario_hash
 from ttbi_common.topics import (CLOCK_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
@@ -63,8 +63,8 @@ class CoordinatorNode(Node):
         self.pace = float(self.get_parameter("pace").value)
         self.peer_timeout_s = float(self.get_parameter("peer_timeout_s").value)
         self.call_timeout_s = float(self.get_parameter("call_timeout_s").value)
-        self.clock_pub = self.create_publisher(Clock, CLOCK_TOPIC, SENSOR_QOS)
-        self.force_pub = self.create_publisher(WheelRailForces, WHEEL_FORCE_TOPIC, SENSOR_QOS)
+        self.clock_pub = create_sensor_publisher(self, Clock, CLOCK_TOPIC)
+        self.force_pub = create_sensor_publisher(self, WheelRailForces, WHEEL_FORCE_TOPIC)
         self.wall0 = None
 
     # ------------------------------------------------------------------ peers
@@ -167,7 +167,7 @@ def main(args=None) -> int:
         try:
             result = run_simulation(node.sim, out, progress=True, stop_requested=lambda: stop["signal"] is not None,
                                     write_bag=False, listeners=[node])
-            node.exchange.flush(None)
+            node.exchange.flush()
         except (PeerLost, RuntimeError) as exc:
             node.get_logger().error(str(exc))
             print(f"error: {exc}", file=sys.stderr)

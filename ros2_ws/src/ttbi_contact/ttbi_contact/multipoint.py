@@ -95,13 +95,13 @@ def single_contact_points(xi_m: np.ndarray, rail_surface_m: np.ndarray, wheel_ce
     if radius_m is None:
         return np.zeros(len(y)), rail_surface_m[:, 0] - y[:, 0]
     p = rail_surface_m - y - circle_sag_m(xi_m, radius_m)[None, :]
-    i = np.clip(np.argmax(p, axis=1), 1, xi_m.size - 2)
+    i = np.minimum(np.maximum(np.argmax(p, axis=1), 1), xi_m.size - 2)
     rows = np.arange(p.shape[0])
     ym, y0, yp = p[rows, i - 1], p[rows, i], p[rows, i + 1]
     denom = ym - 2.0 * y0 + yp
     safe = denom < 0.0
     shift = np.where(safe, 0.5 * (ym - yp) / np.where(safe, denom, -1.0), 0.0)
-    shift = np.clip(shift, -1.0, 1.0)
+    shift = np.minimum(np.maximum(shift, -1.0), 1.0)
     return xi_m[i] + shift * (xi_m[1] - xi_m[0]), y0 - 0.25 * (ym - yp) * shift
 
 

@@ -6,11 +6,15 @@ becomes a request to the node's step service. Fixed facts (wheel ids, station na
 periods) come from a local copy of the model built from the same scenario (the handshake has
 checked that the scenario hashes agree); every number that evolves comes from the nodes.
 
-Round trips are what sets the twin's speed, so:
-- vehicle and track-bridge tentative steps of one iteration go out together
-  (``tentative_step_async``) and are answered in parallel;
-- a commit travels with the next step's first request (``commit_before``) instead of on its
-  own, except at sensor samples, where both nodes commit and publish in one parallel round;
+Round trips are what sets the twin's speed, so there is one per time step (stm.py):
+- the vehicle's and the track-bridge's predictions of a step go out together
+  (``predict_async``) and are answered in parallel; the STM iteration then runs here over
+  their affine responses, with the flexibilities taken from the local models (fixed
+  properties of the structures for a step size, like the station positions);
+- a commit (the converged forces of step n) travels with the prediction request of step
+  n + 1 (``commit_before``), and so does a sensor sample of step n: the node publishes it
+  and returns the readings with that answer (``SampleLater``). Only at the end of the run,
+  or where no prediction follows (prescribed forces), does a commit go out on its own;
 - waiting spins the executor with ``spin_once`` (DESIGN.md: spin_until_future_complete slows
   down call after call).
 A node that stops answering ends the run within ``call_timeout_s`` with ``PeerLost`` naming it.
@@ -22,7 +26,7 @@ import time
 
 import numpy as np
 
-from ttbi_common.ros_support import as_numpy, float_array
+from ttbi_common.ros_support import as_numpy, float_array, index_array
 from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
 
 
@@ -73,7 +77,7 @@ class PendingCall:
 
 
 class _Deferred:
-    """The result of a tentative step, converted when asked for."""
+    """The result of a request on its way, converted when asked for."""
 
     def __init__(self, call: PendingCall, convert):
         self.call = call
@@ -83,25 +87,34 @@ class _Deferred:
         return self.convert(self.call.response())
 
 
+class SampleLater:
+    """Sensor readings of a committed step; they come with a later exchange (module doc)."""
+
+    def __init__(self, exchange: "LockstepExchange"):
+        self.exchange = exchange
+        self.value = None
+
+    def result(self):
+        if self.value is None:
+            self.exchange.flush()
+        return self.value
+
+
 class LockstepExchange:
-    """Commit bookkeeping shared by the two proxies, and the parallel commit at samples."""
+    """The two proxies together: their pending commits go out in one parallel round on flush."""
 
     def __init__(self):
         self.proxies = []
-        self.flushed_t = None
 
-    def flush(self, t_s: float | None) -> None:
-        """Commit both subsystems' pending step now; at a sample time t_s also publish."""
-        if t_s is not None and self.flushed_t == t_s:
-            return
-        calls = [(p, p.send_commit(t_s)) for p in self.proxies if p.pending_commit is not None]
-        for proxy, call in calls:
-            proxy.take_sample(call.response())
-        self.flushed_t = t_s
+    def flush(self) -> None:
+        """Send every pending commit now (MODE_COMMIT, both nodes at once) and take the samples."""
+        calls = [(p, p.send_commit()) for p in self.proxies if p.pending is not None]
+        for proxy, (call, sample) in calls:
+            proxy.take_sample(call.response(), sample)
 
 
 class _LockstepProxy:
-    """What both proxies share: building requests, deferred commits, the commit at samples."""
+    """What both proxies share: requests, the commit carried by the next step, deferred samples."""
 
     SERVICE = None          # the srv type (VehicleStep or TrackBridgeStep)
 
@@ -109,7 +122,8 @@ class _LockstepProxy:
         self.link = link
         self.exchange = exchange
         exchange.proxies.append(self)
-        self.pending_commit = None
+        # The commit (or, for step 0, only the sample) still to send: dict(step, dt, fields, t, sample).
+        self.pending = None
 
     def _request(self, mode, **fields):
         request = self.SERVICE.Request()
@@ -118,20 +132,48 @@ class _LockstepProxy:
             setattr(request, key, value)
         return request
 
-    def _commit_before(self, step: int) -> bool:
-        """Whether the tentative request of ``step`` carries the commit of step - 1 (and clear it)."""
-        carry = step > 1 and self.pending_commit == step - 1
-        self.pending_commit = None
-        return carry
+    def _queue(self, step: int, dt: float, commit_fields: dict) -> None:
+        if self.pending is not None:        # not carried by a prediction (prescribed forces): send it now
+            self.exchange.flush()
+        self.pending = {"step": step, "dt": dt, "fields": commit_fields, "t": 0.0, "sample": None}
 
-    def commit(self, step: int) -> None:
-        self.pending_commit = step
+    def _sample_later(self, t_s: float) -> SampleLater:
+        if self.pending is None:
+            raise RuntimeError("a sensor sample was asked for with no committed step to take it from")
+        if self.pending["sample"] is None:
+            self.pending["sample"] = SampleLater(self.exchange)
+            self.pending["t"] = float(t_s)
+        return self.pending["sample"]
 
-    def send_commit(self, t_s) -> PendingCall:
-        request = self._request(self.SERVICE.Request.MODE_COMMIT, step=self.pending_commit,
-                                t_s=float(t_s or 0.0), publish_sample=t_s is not None)
-        self.pending_commit = None
-        return self.link.send(request)
+    def _predict_request(self, step: int, dt: float, **fields):
+        """A MODE_PREDICT request that carries the pending commit of step - 1 (and its sample)."""
+        pending, self.pending = self.pending, None
+        request = self._request(self.SERVICE.Request.MODE_PREDICT, step=step, dt_s=float(dt), **fields)
+        sample = None
+        if pending is not None:
+            if pending["step"] != step - 1:
+                raise RuntimeError(f"step {step} predicted with step {pending['step']} still to commit")
+            if pending["step"] > 0:
+                request.commit_before = True
+                request.commit_dt_s = float(pending["dt"])
+                for key, value in pending["fields"].items():
+                    setattr(request, "commit_" + key, value)
+            sample = pending["sample"]
+            request.publish_sample = sample is not None
+            request.commit_t_s = pending["t"]
+        return request, sample
+
+    def send_commit(self):
+        """The pending commit as a MODE_COMMIT request on its way: (PendingCall, SampleLater or None)."""
+        pending, self.pending = self.pending, None
+        request = self._request(self.SERVICE.Request.MODE_COMMIT, step=pending["step"], dt_s=float(pending["dt"]),
+                                t_s=pending["t"], publish_sample=pending["sample"] is not None, **pending["fields"])
+        return self.link.send(request), pending["sample"]
+
+    def _answer(self, call: PendingCall, sample: SampleLater | None):
+        response = call.response()
+        self.take_sample(response, sample)
+        return response
 
 
 class VehicleProxy(_LockstepProxy):
@@ -141,6 +183,7 @@ class VehicleProxy(_LockstepProxy):
 
     def __init__(self, local_model, link: ServiceLink, exchange: LockstepExchange):
         super().__init__(link, exchange)
+        self.local = local_model
         self.n_wheels = local_model.n_wheels
         self.wheel_ids = local_model.wheel_ids
         self.car_ids = local_model.car_ids
@@ -149,7 +192,6 @@ class VehicleProxy(_LockstepProxy):
         self.wheel_radius_m = local_model.wheel_radius_m
         self.contact_stiffness_N_per_m = local_model.contact_stiffness_N_per_m
         self.wheel_positions_m = local_model.wheel_positions_m      # kinematics: x(t) = x0 + v t
-        self._body_acc = np.zeros(len(self.car_ids))
 
     def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray:
         disp = float_array([]) if wheel_disp_m is None else float_array(wheel_disp_m)
@@ -162,24 +204,33 @@ class VehicleProxy(_LockstepProxy):
             fields.update(wheel_disp_next_m=float_array(wheel_disp_next_m),
                           delta_t_s=float(delta_t))
         r = self.link.call(self._request(VehicleStep.Request.MODE_SET_STATIC, **fields))
-        self.pending_commit = 0          # nothing to commit, but the t = 0 sample is still to take
+        self.pending = None
+        self._queue(0, 0.0, {})          # nothing to commit, but the t = 0 sample may be asked for
         return as_numpy(r.wheel_forces_n)
 
-    def tentative_step_async(self, step, iteration, dt, wheel_forces_N):
-        request = self._request(VehicleStep.Request.MODE_TENTATIVE, step=step, iteration=iteration, dt_s=float(dt),
-                                wheel_forces_n=float_array(wheel_forces_N), commit_before=self._commit_before(step))
-        return _Deferred(self.link.send(request), lambda r: (as_numpy(r.wheel_disp_m), as_numpy(r.wheel_vel_mps)))
+    def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray:
+        return self.local.wheel_flexibility_m_per_N(dt)      # a fixed property of the train
 
-    def tentative_step(self, step, iteration, dt, wheel_forces_N):
-        return self.tentative_step_async(step, iteration, dt, wheel_forces_N).result()
+    def predict_async(self, step, dt, wheel_forces_N):
+        request, sample = self._predict_request(step, dt, wheel_forces_n=float_array(wheel_forces_N))
+        call = self.link.send(request)
+        return _Deferred(call, lambda r: (self.take_sample(r, sample), as_numpy(r.wheel_disp_m))[1])
 
-    def take_sample(self, response) -> None:
-        if len(response.body_acc_mps2):
-            self._body_acc = as_numpy(response.body_acc_mps2)
+    def predict(self, step, dt, wheel_forces_N):
+        return self.predict_async(step, dt, wheel_forces_N).result()
 
-    def body_accelerations_mps2(self, t_s=None) -> np.ndarray:
-        self.exchange.flush(t_s)
-        return self._body_acc.copy()
+    def commit(self, step: int, dt: float, wheel_forces_N) -> None:
+        self._queue(step, dt, {"wheel_forces_n": float_array(wheel_forces_N)})
+
+    def take_sample(self, response, sample: SampleLater | None) -> None:
+        if sample is not None:
+            sample.value = as_numpy(response.body_acc_mps2)
+
+    def body_accelerations_later(self, t_s: float) -> SampleLater:
+        return self._sample_later(t_s)
+
+    def body_accelerations_mps2(self, t_s: float) -> np.ndarray:
+        return self.body_accelerations_later(t_s).result().copy()
 
 
 class TrackBridgeProxy(_LockstepProxy):
@@ -190,6 +241,7 @@ class TrackBridgeProxy(_LockstepProxy):
     def __init__(self, local_model, link: ServiceLink, exchange: LockstepExchange):
         super().__init__(link, exchange)
         m = local_model
+        self.local = m
         self.track = m.track
         self.sensors = m.sensors
         self.station_names = m.station_names
@@ -197,7 +249,6 @@ class TrackBridgeProxy(_LockstepProxy):
         self.deck_link_x = m.deck_link_x
         self.track_weight_on_bridge_N = m.track_weight_on_bridge_N
         self.bridge_frequencies_Hz = m.bridge_frequencies_Hz
-        self._readings = m.sensor_readings()
 
     _floats = staticmethod(float_array)
 
@@ -215,26 +266,38 @@ class TrackBridgeProxy(_LockstepProxy):
             fields.update(force_positions_next_m=self._floats(positions_next_m),
                           forces_next_n=self._floats(forces_next_down_N), delta_t_s=float(delta_t))
         self.link.call(self._request(TrackBridgeStep.Request.MODE_SET_STATIC, **fields))
-        self.pending_commit = 0          # nothing to commit, but the t = 0 sample is still to take
+        self.pending = None
+        self._queue(0, 0.0, {})          # nothing to commit, but the t = 0 sample may be asked for
 
-    def tentative_step_async(self, step, iteration, dt, positions_m, forces_down_N, sample_positions_m):
-        request = self._request(TrackBridgeStep.Request.MODE_TENTATIVE, step=step, iteration=iteration,
-                                dt_s=float(dt), force_positions_m=self._floats(positions_m),
-                                forces_n=self._floats(forces_down_N),
-                                sample_positions_m=self._floats(sample_positions_m),
-                                commit_before=self._commit_before(step))
-        return _Deferred(self.link.send(request), lambda r: as_numpy(r.rail_disp_m))
+    # Fixed properties of the structure come from the local model (same scenario, same numbers).
+    def rail_interface(self, sample_positions_m, force_positions_m):
+        return self.local.rail_interface(sample_positions_m, force_positions_m)
 
-    def tentative_step(self, step, iteration, dt, positions_m, forces_down_N, sample_positions_m):
-        return self.tentative_step_async(step, iteration, dt, positions_m, forces_down_N, sample_positions_m).result()
+    def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray:
+        return self.local.interface_flexibility(dt, interface_dofs)
 
-    def take_sample(self, response) -> None:
-        if len(response.station_acc_mps2):
+    def predict_async(self, step, dt, interface_dofs, interface_loads_N):
+        request, sample = self._predict_request(step, dt, interface_dofs=index_array(interface_dofs),
+                                                interface_loads_n=self._floats(interface_loads_N))
+        call = self.link.send(request)
+        return _Deferred(call, lambda r: (self.take_sample(r, sample), as_numpy(r.interface_disp_m))[1])
+
+    def predict(self, step, dt, interface_dofs, interface_loads_N):
+        return self.predict_async(step, dt, interface_dofs, interface_loads_N).result()
+
+    def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
+        self._queue(step, dt, {"interface_dofs": index_array(interface_dofs),
+                               "interface_loads_n": self._floats(interface_loads_N)})
+
+    def take_sample(self, response, sample: SampleLater | None) -> None:
+        if sample is not None:
             forces = as_numpy(response.interface_forces_n)
-            self._readings = {"acc_mps2": as_numpy(response.station_acc_mps2),
-                              "disp_m": as_numpy(response.station_disp_m),
-                              "interface_forces_N": forces, "interface_force_total_N": float(forces.sum())}
+            sample.value = {"acc_mps2": as_numpy(response.station_acc_mps2),
+                            "disp_m": as_numpy(response.station_disp_m),
+                            "interface_forces_N": forces, "interface_force_total_N": float(forces.sum())}
 
-    def sensor_readings(self, t_s=None) -> dict:
-        self.exchange.flush(t_s)
-        return dict(self._readings)
+    def sensor_readings_later(self, t_s: float) -> SampleLater:
+        return self._sample_later(t_s)
+
+    def sensor_readings(self, t_s: float) -> dict:
+        return dict(self.sensor_readings_later(t_s).result())

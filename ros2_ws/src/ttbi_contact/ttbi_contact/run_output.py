@@ -47,6 +47,7 @@ class RunRecorder:
         self.sample_t, self.acc, self.disp, self.interface, self.body_acc = [], [], [], [], []
         self.step_t, self.step_dt, self.wheel_force, self.wheel_x, self.contact_count, self.iterations = \
             [], [], [], [], [], []
+        self._deferred = []
         self.bag = None
         if output_dir is not None and write_bag:
             self.bag = Rosbag2Writer(output_dir / "bag", compression=compression)
@@ -62,14 +63,17 @@ class RunRecorder:
 
     # ------------------------------------------------------------------ recording
     def record_sample(self, t: float) -> None:
-        """Sensor readings of the committed state at a sample instant t (s)."""
-        r = self.sim.track_bridge.sensor_readings(t)
-        body = self.sim.vehicle.body_accelerations_mps2(t)
-        self.sample_t.append(t)
-        self.acc.append(r["acc_mps2"])
-        self.disp.append(r["disp_m"])
-        self.interface.append(r["interface_force_total_N"])
-        self.body_acc.append(body)
+        """Sensor readings of the committed state at a sample instant t (s).
+
+        Subsystems behind ROS 2 services hand their readings over with a later exchange
+        (ros_proxies.SampleLater); without a bag to write they are collected at the end."""
+        tb, vehicle = self.sim.track_bridge, self.sim.vehicle
+        if self.bag is None and hasattr(tb, "sensor_readings_later"):
+            self._deferred.append((t, tb.sensor_readings_later(t), vehicle.body_accelerations_later(t)))
+            return
+        r = tb.sensor_readings(t)
+        body = vehicle.body_accelerations_mps2(t)
+        self._append_sample(t, r, body)
         if self.bag is None:
             return
         _, _, ns = split_ns(t)
@@ -81,6 +85,19 @@ class RunRecorder:
         messages += vehicle_sample_messages(t, self.cars, body)
         for topic, data in messages:
             self.bag.write_serialized(topic, data, ns)
+
+    def _append_sample(self, t: float, r: dict, body: np.ndarray) -> None:
+        self.sample_t.append(t)
+        self.acc.append(r["acc_mps2"])
+        self.disp.append(r["disp_m"])
+        self.interface.append(r["interface_force_total_N"])
+        self.body_acc.append(body)
+
+    def collect_deferred(self) -> None:
+        """Take the sensor readings that were still on their way (remote subsystems)."""
+        for t, readings, body in self._deferred:
+            self._append_sample(t, readings.result(), body.result())
+        self._deferred = []
 
     def record_step(self, t: float, dt: float, state, iterations: int) -> None:
         """Wheel-rail contact state of a committed solver step."""

@@ -100,6 +100,7 @@ def run_simulation(sim: Simulation, output_dir: Path | None = None, *, progress:
         error = str(exc)
     finally:
         recorder.close()
+    recorder.collect_deferred()      # readings still on their way from remote subsystems (the twin)
     wall = time.perf_counter() - wall0
     summary = recorder.summary(complete, wall, error)
     histories = recorder.arrays()

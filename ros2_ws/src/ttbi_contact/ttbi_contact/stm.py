@@ -1,13 +1,28 @@
 """Staggered time marching (STM) of the vehicle and track-bridge subsystems (paper section 3.1).
 
 For step n -> n+1 with step size dt (DESIGN.md "One time step"):
-1. start from the contact forces of step n;
-2. iterate k = 0, 1, ...: the vehicle takes the wheel forces and returns tentative wheel-centre
-   displacements; the track-bridge takes the same forces at their contact points and returns
-   the tentative rail displacement over every wheel's detection zone; the contact model turns
-   rail surface (displacement + irregularity) and wheel positions into new forces; stop when
-   the forces change by less than ``tolerance`` x the largest static wheel load;
-3. commit: both subsystems keep the converged tentative state.
+1. start from the contact forces of step n (extrapolated from steps n-1 and n);
+2. iterate k = 0, 1, ...: the vehicle takes the wheel forces and gives the tentative
+   wheel-centre displacements; the track-bridge takes the same forces at their contact points
+   and gives the tentative rail displacement over every wheel's detection zone; the contact
+   model turns rail surface (displacement + irregularity) and wheel positions into new
+   forces; stop when the forces change by less than ``tolerance`` x the largest static wheel
+   load (and every wheel keeps its number of contact points);
+3. commit: both subsystems complete the step under the converged forces.
+
+Both subsystems are linear within a step (constant matrices, Newmark-beta), so their
+tentative responses are affine in the forces. Each is asked once per step, for the forces of
+iteration 0: the vehicle returns the wheel displacements y_p, the track-bridge the
+displacements q_p of the rail DOFs under the detection zones (ttbi_bridge.rail_interface).
+Iteration k then uses, for its forces f and contact loads l at points x,
+
+    y = y_p + D (f - f_p),     q = q_p + G (B(x) l - B(x_p) l_p),
+
+with D and G the wheel and rail-interface blocks of each subsystem's inverse effective
+stiffness for this dt (fixed properties of the structures; ``wheel_flexibility_m_per_N``,
+``interface_flexibility``). These are the responses a new tentative step of each subsystem
+would return, to round-off (tests/test_stm_condensation.py), at the cost of a few
+small matrix products instead of two solves and one exchange with each node per iteration.
 
 The subsystems are reached only through the methods below (``VehicleSubsystem`` and
 ``TrackBridgeSubsystem``): an object in this process or a proxy for a ROS 2 node.
@@ -41,17 +56,19 @@ class VehicleSubsystem(Protocol):
 
     def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray: ...
     def set_static_state(self, wheel_disp_m, wheel_disp_next_m=None, delta_t=None) -> np.ndarray: ...
-    def tentative_step(self, step: int, iteration: int, dt: float, wheel_forces_N: np.ndarray): ...
-    def commit(self, step: int) -> None: ...
+    def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray: ...
+    def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray: ...
+    def commit(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> None: ...
 
 
 class TrackBridgeSubsystem(Protocol):
     def static_response(self, positions_m, forces_down_N, sample_positions_m) -> np.ndarray: ...
     def set_static_state(self, positions_m, forces_down_N, positions_next_m=None, forces_next_down_N=None,
                          delta_t=None) -> None: ...
-    def tentative_step(self, step: int, iteration: int, dt: float, positions_m, forces_down_N,
-                       sample_positions_m) -> np.ndarray: ...
-    def commit(self, step: int) -> None: ...
+    def rail_interface(self, sample_positions_m, force_positions_m): ...
+    def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray: ...
+    def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray: ...
+    def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -167,20 +184,20 @@ class StaggeredTimeMarching:
                 return state, y_w, loads
         raise ConvergenceError(f"static start at t = {t} s: wheel loads did not converge")
 
-    def _tentative_steps(self, step, k, dt, forces, point_x, load, samples):
-        """Both subsystems' tentative steps for the forces of iteration k.
+    def _predictions(self, step, dt, forces, interface_dofs, interface_loads):
+        """Both subsystems' tentative steps under the predicted forces (module doc, step 2).
 
         They depend only on those forces, so subsystems behind services (ROS proxies with
-        ``tentative_step_async``) are asked at the same time and answer in parallel.
+        ``predict_async``) are asked at the same time and answer in parallel.
         """
-        start_vehicle = getattr(self.vehicle, "tentative_step_async", None)
-        start_track = getattr(self.track, "tentative_step_async", None)
+        start_vehicle = getattr(self.vehicle, "predict_async", None)
+        start_track = getattr(self.track, "predict_async", None)
         if start_vehicle is not None and start_track is not None:
-            pending_vehicle = start_vehicle(step, k, dt, forces)
-            pending_track = start_track(step, k, dt, point_x, load, samples)
-            return pending_vehicle.result()[0], pending_track.result()
-        y_w, _ = self.vehicle.tentative_step(step, k, dt, forces)
-        return y_w, self.track.tentative_step(step, k, dt, point_x, load, samples)
+            pending_vehicle = start_vehicle(step, dt, forces)
+            pending_track = start_track(step, dt, interface_dofs, interface_loads)
+            return pending_vehicle.result(), pending_track.result()
+        return (self.vehicle.predict(step, dt, forces),
+                self.track.predict(step, dt, interface_dofs, interface_loads))
 
     def _predicted_forces(self, dt: float) -> np.ndarray:
         """Start of the iteration: linear extrapolation of the last two steps' forces when
@@ -197,9 +214,9 @@ class StaggeredTimeMarching:
         if self.contact.kind == "prescribed":
             x_w = self.vehicle.wheel_positions_m(t_next)
             state = self.contact.evaluate(self.contact.zones(x_w), None, None)
-            self.track.tentative_step(step, 0, dt, state.point_x_m, state.point_force_N, np.zeros(0))
-            self.track.commit(step)
-            self.vehicle.commit(step)
+            rail = self.track.rail_interface(np.zeros(0), state.point_x_m)
+            self.track.commit(step, dt, rail.dofs, rail.load_vector(state.point_x_m, state.point_force_N))
+            self.vehicle.commit(step, dt, state.wheel_force_N)
             self.state = state
             return state, 1
         x_w = self.vehicle.wheel_positions_m(t_next)
@@ -212,17 +229,29 @@ class StaggeredTimeMarching:
         shift = x_w - self.vehicle.wheel_positions_m(t_next - dt)
         points = self.state
         point_x = points.point_x_m + shift[points.point_wheel]
+        load = forces[points.point_wheel] * points.shares()
+        # Step 2 for the predicted forces, then the same responses for any forces as affine maps.
+        rail = self.track.rail_interface(samples, point_x)
+        b_pred = rail.load_vector(point_x, load)
+        y_pred, q_pred = self._predictions(step, dt, forces, rail.dofs, b_pred)
+        f_pred = forces.copy()
+        D = self.vehicle.wheel_flexibility_m_per_N(dt)
+        G = self.track.interface_flexibility(dt, rail.dofs)
         omega = self._relaxation.copy()
         prev_f = prev_r = None
         for k in range(self.solver.max_iterations):
-            load = forces[points.point_wheel] * points.shares()
-            y_w, rail = self._tentative_steps(step, k, dt, forces, point_x, load, samples)
-            new = self.contact.evaluate(zones, y_w, rail + irregularity)
+            if k == 0:
+                y_w, q, b = y_pred, q_pred, b_pred
+            else:
+                b = rail.load_vector(point_x, forces[points.point_wheel] * points.shares())
+                y_w = y_pred + D @ (forces - f_pred)
+                q = q_pred + G @ (b - b_pred)
+            new = self.contact.evaluate(zones, y_w, rail.rail_displacement_m(q) + irregularity)
             residual = new.wheel_force_N - forces
             if np.max(np.abs(residual)) <= tol and new.layout() == points.layout():
-                self.vehicle.commit(step)
-                self.track.commit(step)
-                # The committed state was computed with `forces`; report those.
+                # Step 3: both subsystems complete the step under the converged forces.
+                self.vehicle.commit(step, dt, forces)
+                self.track.commit(step, dt, rail.dofs, b)
                 new.point_force_N = forces[new.point_wheel] * new.shares()
                 new.wheel_force_N = forces.copy()
                 self._history = (dt, self.state.wheel_force_N)

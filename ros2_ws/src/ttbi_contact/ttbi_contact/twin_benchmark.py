@@ -4,7 +4,7 @@
 
 1. Lockstep exchange latency: starts the vehicle and track-bridge nodes on the default
    scenario, puts them in the static start state, then times N exchanges of the STM loop
-   (both tentative steps in parallel, the previous commit riding along), and reports p50, p99
+   (both predictions in parallel, the previous commit riding along), and reports p50, p99
    and the median of each tenth of the run, which shows whether latency grows with the run.
 2. Real-time factor: the whole twin on the default scenario (three processes) and the
    in-process runner on the same scenario, in the same run.
@@ -63,16 +63,18 @@ def exchange_latency(scenario: Path, n_exchanges: int, env: dict) -> np.ndarray:
         state = stm.static_start()
         dt = sim.solver.coarse_step_s
         zones = sim.contact.zones(sim.vehicle.wheel_positions_m(0.0))
+        rail = track.rail_interface(zones.samples, state.point_x_m)
+        loads = rail.load_vector(state.point_x_m, state.point_force_N)
         times = np.empty(n_exchanges)
         for n in range(1, n_exchanges + 1):
             t0 = time.perf_counter()
-            pv = vehicle.tentative_step_async(n, 0, dt, state.wheel_force_N)
-            pt = track.tentative_step_async(n, 0, dt, state.point_x_m, state.point_force_N, zones.samples)
+            pv = vehicle.predict_async(n, dt, state.wheel_force_N)
+            pt = track.predict_async(n, dt, rail.dofs, loads)
             pv.result()
             pt.result()
             times[n - 1] = time.perf_counter() - t0
-            vehicle.commit(n)
-            track.commit(n)
+            vehicle.commit(n, dt, state.wheel_force_N)
+            track.commit(n, dt, rail.dofs, loads)
         node.destroy_node()
         return times
     finally:
@@ -112,7 +114,7 @@ def main(argv=None) -> int:
         print(f"twin run failed (exit {code})")
         return 1
     sim_t = summary["simulated_time_s"]
-    exchanges = summary["steps"] * summary["mean_iterations"] + summary["samples"]
+    exchanges = summary["steps"] + 1          # one per step (stm.py), and the last commit
     print(f"in-process: {wall_local:.2f} s wall for {sim_t:.3f} s simulated (real-time factor {sim_t / wall_local:.2f})")
     print(f"twin:       {wall_twin:.2f} s wall incl. start-up, coordinator loop {summary['wall_time_s']:.2f} s "
           f"(real-time factor {sim_t / summary['wall_time_s']:.2f}); {summary['steps']} steps, "

@@ -3,9 +3,10 @@
 The cars run independently (paper 4.1: "the railcars are considered independently"), so the
 train's matrices are block-diagonal; one dense factorisation per step size serves all cars.
 
-This is the vehicle side of the STM contract (DESIGN.md): wheel-rail forces in (N, upward on
-the wheel), wheel-centre displacements and velocities out (m, m/s, upward, measured from the
-position where the wheel just touches the undeformed, smooth rail), commit on convergence.
+This is the vehicle side of the STM contract (DESIGN.md, ttbi_contact.stm): predicted wheel-rail
+forces in (N, upward on the wheel), wheel-centre displacements out (m, upward, measured from the
+position where the wheel just touches the undeformed, smooth rail), plus the wheel flexibility
+for the step size; then a commit with the converged forces.
 """
 
 from __future__ import annotations
@@ -63,9 +64,9 @@ class VehicleModel:
             self.wheel_dof = np.zeros(0, dtype=int)
             self.body_dof = np.zeros(0, dtype=int)
         self.integrator = NewmarkIntegrator(M, C, K, beta, gamma) if M is not None else None
-        self._tentative = None
         self._predictor = None
         self._predictor_key = None
+        self._flexibility = {}
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -125,31 +126,47 @@ class VehicleModel:
         return forces
 
     # ------------------------------------------------------------------ STM contract
-    def tentative_step(self, step: int, iteration: int, dt: float, wheel_forces_N: np.ndarray):
-        """Tentative step n -> n+1 from the committed state with wheel forces at t_{n+1}.
-
-        Returns (wheel displacement m, wheel velocity m/s), upward positive.
-        """
-        if self.integrator is None:
-            zeros = np.zeros(self.n_wheels)
-            return zeros, zeros
+    def _predictor_rhs(self, step: int, dt: float) -> np.ndarray:
+        """Effective load of step n -> n+1 from the committed state and gravity (cached per step)."""
         if self._predictor_key != (step, dt):
             self._predictor = self.integrator.predictor_rhs(dt) + self.gravity
             self._predictor_key = (step, dt)
-        rhs = self._predictor.copy()
-        rhs[self.wheel_dof] += wheel_forces_N
-        u_next = self.integrator.solve_displacement(dt, rhs)
-        state = self.integrator.complete_state(dt, u_next)
-        self._tentative = (step, state)
-        return state.u[self.wheel_dof].copy(), state.v[self.wheel_dof].copy()
+        return self._predictor
 
-    def commit(self, step: int) -> None:
+    def _step_state(self, step: int, dt: float, wheel_forces_N: np.ndarray):
+        rhs = self._predictor_rhs(step, dt).copy()
+        rhs[self.wheel_dof] += wheel_forces_N
+        return self.integrator.complete_state(dt, self.integrator.solve_displacement(dt, rhs))
+
+    def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
+        """Tentative step n -> n+1 from the committed state under wheel forces at t_{n+1} (N,
+        upward on the wheels); returns the wheel-centre displacements (m, upward).
+
+        Within one step the vehicle is linear, so the displacements under any other forces f
+        are y + D (f - f_pred) with D = :meth:`wheel_flexibility_m_per_N` (the STM loop
+        iterates over that; stm.py)."""
+        if self.integrator is None:
+            return np.zeros(self.n_wheels)
+        return self._step_state(step, dt, np.asarray(wheel_forces_N, dtype=float)).u[self.wheel_dof].copy()
+
+    def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray:
+        """D[i, j]: wheel-centre displacement of wheel i (m, up) at the end of a step of size dt
+        per newton of upward force on wheel j: the wheel rows and columns of K_eff^-1
+        (ttbi_common.newmark). A fixed property of the train for a step size."""
+        key = ("flexibility", dt)
+        if key not in self._flexibility:
+            if self.integrator is None:
+                self._flexibility[key] = np.zeros((self.n_wheels, self.n_wheels))
+            else:
+                inverse = self.integrator.effective_solver(dt).solve(np.eye(self.integrator.n))
+                self._flexibility[key] = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
+        return self._flexibility[key]
+
+    def commit(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> None:
+        """Complete step n -> n+1 under the converged wheel forces (N) and keep that state."""
         if self.integrator is None:
             return
-        if self._tentative is None or self._tentative[0] != step:
-            raise RuntimeError(f"commit of step {step} without a tentative step")
-        self.integrator.commit(self._tentative[1])
-        self._tentative = None
+        self.integrator.commit(self._step_state(step, dt, np.asarray(wheel_forces_N, dtype=float)))
         self._predictor_key = None
 
     # ------------------------------------------------------------------ outputs

@@ -14,8 +14,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ttbi_common.newmark import newmark_parameters
-from ttbi_common.ros_support import (SENSOR_QOS, SERVICE_QOS, answer_handshake, as_numpy, float_array,
-                                     guarded_step, load_node_scenario, spin_node)
+from ttbi_common.ros_support import (SERVICE_QOS, answer_handshake, as_numpy, create_sensor_publisher,
+                                     float_array, guarded_step, load_node_scenario, spin_node)
 from ttbi_common.sample_messages import vehicle_sample_messages
 from ttbi_common.topics import VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, body_accel_topic
 from ttbi_interfaces.srv import Handshake, VehicleStep
@@ -32,7 +32,7 @@ class VehicleNode(Node):
         scenario, self.scenario_sha256 = load_node_scenario(self)
         beta, gamma = newmark_parameters(scenario)
         self.model = VehicleModel(parse_vehicle(scenario), beta, gamma)
-        self.body_publishers = {body_accel_topic(car): self.create_publisher(Imu, body_accel_topic(car), SENSOR_QOS)
+        self.body_publishers = {body_accel_topic(car): create_sensor_publisher(self, Imu, body_accel_topic(car))
                                 for car in self.model.car_ids}
         self.create_service(Handshake, VEHICLE_HANDSHAKE_SERVICE, self.on_handshake, qos_profile=SERVICE_QOS)
         self.create_service(VehicleStep, VEHICLE_STEP_SERVICE, self.on_step, qos_profile=SERVICE_QOS)
@@ -47,23 +47,20 @@ class VehicleNode(Node):
 
     def _step(self, request, response) -> None:
         m = self.model
-        if request.mode == VehicleStep.Request.MODE_TENTATIVE:
+        R = VehicleStep.Request
+        if request.mode == R.MODE_PREDICT:
             if request.commit_before:
-                m.commit(request.step - 1)
-            forces = as_numpy(request.wheel_forces_n)
-            if forces.size != m.n_wheels:
-                raise ValueError(f"wheel_forces_n has {forces.size} values, the train has {m.n_wheels} wheels")
-            disp, vel = m.tentative_step(request.step, request.iteration, request.dt_s, forces)
-            response.wheel_disp_m = float_array(disp)
-            response.wheel_vel_mps = float_array(vel)
-        elif request.mode == VehicleStep.Request.MODE_COMMIT:
-            if request.step > 0:          # step 0: the static start state, nothing to commit
-                m.commit(request.step)
+                self._commit(request.step - 1, request.commit_dt_s, request.commit_wheel_forces_n,
+                             "commit_wheel_forces_n")
             if request.publish_sample:
-                body = m.body_accelerations_mps2()
-                response.body_acc_mps2 = float_array(body)
-                for topic, data in vehicle_sample_messages(request.t_s, m.car_ids, body):
-                    self.body_publishers[topic].publish(data)
+                self._publish_sample(request.commit_t_s, response)
+            forces = self._wheel_forces(request.wheel_forces_n, "wheel_forces_n")
+            response.wheel_disp_m = float_array(m.predict(request.step, request.dt_s, forces))
+        elif request.mode == R.MODE_COMMIT:
+            if request.step > 0:          # step 0: the static start state, nothing to commit
+                self._commit(request.step, request.dt_s, request.wheel_forces_n, "wheel_forces_n")
+            if request.publish_sample:
+                self._publish_sample(request.t_s, response)
         elif request.mode == VehicleStep.Request.MODE_STATIC_LOADS:
             disp = as_numpy(request.wheel_disp_m) if len(request.wheel_disp_m) else None
             response.wheel_forces_n = float_array(m.static_wheel_loads_N(disp))
@@ -74,6 +71,23 @@ class VehicleNode(Node):
             response.wheel_forces_n = float_array(forces)
         else:
             raise ValueError(f"unknown mode {request.mode}")
+
+
+    def _wheel_forces(self, field, name: str) -> np.ndarray:
+        forces = as_numpy(field)
+        if forces.size != self.model.n_wheels:
+            raise ValueError(f"{name} has {forces.size} values, the train has {self.model.n_wheels} wheels")
+        return forces
+
+    def _commit(self, step: int, dt: float, field, name: str) -> None:
+        self.model.commit(step, dt, self._wheel_forces(field, name))
+
+    def _publish_sample(self, t_s: float, response) -> None:
+        m = self.model
+        body = m.body_accelerations_mps2()
+        response.body_acc_mps2 = float_array(body)
+        for topic, data in vehicle_sample_messages(t_s, m.car_ids, body):
+            self.body_publishers[topic].publish(data)
 
 
 def main(args=None) -> int:

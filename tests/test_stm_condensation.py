@@ -1,0 +1,87 @@
+"""The STM iteration over affine subsystem responses equals re-solving the subsystems (stm.py).
+
+Within a step both subsystems are linear, so the STM loop asks each once per step and then
+uses y = y_p + D (f - f_p) for the wheels and q = q_p + G (B l - B_p l_p) for the rail DOFs
+under the detection zones. These tests take the default scenario a few steps into the run and
+compare that with full tentative steps of the models under other forces at other positions.
+Tolerance: 1e-9 of the response (round-off of a banded solve is ~1e-13).
+"""
+
+import copy
+
+import numpy as np
+import pytest
+
+from ttbi_contact.runner import run_simulation
+from ttbi_contact.simulation import load_simulation
+
+
+@pytest.fixture(scope="module")
+def sim_in_motion():
+    """The default scenario, static start and 20 coarse steps (the subsystems carry motion)."""
+    sim = load_simulation(None)
+    stm = sim.stm
+    stm.static_start()
+    dt = sim.solver.coarse_step_s
+    for n in range(1, 21):
+        stm.step(n, n * dt, dt)
+    return sim, 21, 21 * dt, dt
+
+
+def test_rail_response_of_other_forces_at_other_points_equals_a_full_step(sim_in_motion):
+    sim, step, t, dt = sim_in_motion
+    track = copy.deepcopy(sim.track_bridge)
+    state = sim.stm.state
+    zones = sim.contact.zones(sim.vehicle.wheel_positions_m(t))
+    rail = track.rail_interface(zones.samples, state.point_x_m)
+    b_pred = rail.load_vector(state.point_x_m, state.point_force_N)
+    q_pred = track.predict(step, dt, rail.dofs, b_pred)
+    G = track.interface_flexibility(dt, rail.dofs)
+    # Other forces (+-20 %) at points moved by up to 1.5 mm within their zones.
+    rng = np.random.default_rng(3)
+    x_new = state.point_x_m + rng.uniform(-1.5e-3, 1.5e-3, state.point_x_m.size)
+    f_new = state.point_force_N * rng.uniform(0.8, 1.2, state.point_force_N.size)
+    b_new = rail.load_vector(x_new, f_new)
+    q_affine = q_pred + G @ (b_new - b_pred)
+    w_affine = rail.rail_displacement_m(q_affine)
+    # Full step of the whole track-bridge model under the new forces.
+    track.commit(step, dt, rail.dofs, b_new)
+    u = track.integrator.state.u
+    w_full = track.rail_displacement(u, zones.samples)
+    assert np.max(np.abs(q_affine - u[rail.dofs])) <= 1e-9 * np.max(np.abs(u[rail.dofs]))
+    assert np.max(np.abs(w_affine - w_full)) <= 1e-9 * np.max(np.abs(w_full))
+    # The interface loads are the full model's load vector on those DOFs, and nothing elsewhere.
+    full = track.load_vector(x_new, f_new)
+    assert np.allclose(full[rail.dofs], b_new, rtol=0, atol=1e-9 * np.max(np.abs(full)))
+    assert np.isclose(np.abs(full).sum(), np.abs(b_new).sum(), rtol=1e-12)
+
+
+def test_wheel_response_of_other_forces_equals_a_full_step(sim_in_motion):
+    sim, step, t, dt = sim_in_motion
+    vehicle = copy.deepcopy(sim.vehicle)
+    f_pred = sim.stm.state.wheel_force_N
+    y_pred = vehicle.predict(step, dt, f_pred)
+    D = vehicle.wheel_flexibility_m_per_N(dt)
+    f_new = f_pred * np.random.default_rng(5).uniform(0.7, 1.3, f_pred.size)
+    y_full = vehicle.predict(step, dt, f_new)
+    y_affine = y_pred + D @ (f_new - f_pred)
+    assert np.max(np.abs(y_affine - y_full)) <= 1e-9 * np.max(np.abs(y_full))
+    # Cars are independent: no wheel of one car moves under a force on another car.
+    assert np.all(D[:4, 4:] == 0.0) and np.all(D[4:, :4] == 0.0)
+
+
+def test_a_load_outside_the_interface_elements_is_refused(sim_in_motion):
+    sim, _, t, _ = sim_in_motion
+    zones = sim.contact.zones(sim.vehicle.wheel_positions_m(t))
+    rail = sim.track_bridge.rail_interface(zones.samples, sim.stm.state.point_x_m)
+    with pytest.raises(ValueError, match="outside the rail elements"):
+        rail.load_vector(np.array([zones.samples.min() - 5.0]), np.array([1.0e4]))
+
+
+def test_fine_steps_near_the_rssi_converge_as_before():
+    """The whole default run: same step count and iteration count as the step study found
+    for the re-solving loop (README: 6673 steps, 3.04 iterations per step)."""
+    result = run_simulation(load_simulation(None))
+    s = result.summary
+    assert s["complete"] and s["steps"] == 6673 and s["fine_steps"] == 2300
+    assert abs(s["mean_iterations"] - 3.04) < 0.01
