@@ -32,6 +32,8 @@ fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export TTBI_REPO_ROOT="$_ttbi_repo_root"
+# Compiled kernels (numba) are cached here, once per machine, for every process of the project.
+export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_ttbi_repo_root/.venv/numba-cache}"
 
 if [ "$_ttbi_had_nounset" = 1 ]; then set -u; fi
 unset _ttbi_had_nounset _ttbi_repo_root

@@ -78,10 +78,20 @@ def test_a_load_outside_the_interface_elements_is_refused(sim_in_motion):
         rail.load_vector(np.array([zones.samples.min() - 5.0]), np.array([1.0e4]))
 
 
-def test_fine_steps_near_the_rssi_converge_as_before():
-    """The whole default run: same step count and iteration count as the step study found
-    for the re-solving loop (README: 6673 steps, 3.04 iterations per step)."""
+# The default run as the re-solving STM loop with a per-wheel secant update computed it
+# (commit 9aaf593: two full tentative steps per iteration, 3.04 iterations per step).
+SECANT_REFERENCE = {"max_wheel_rail_force_N": 383459.75028072036, "max_acc_mid_mps2": 0.46762158397451603,
+                    "max_disp_mid_m": 0.0027929541607805432, "max_interface_force_N": 558360.4448696991}
+
+
+def test_newton_iteration_on_the_condensed_responses_matches_the_re_solving_loop():
+    """The whole default run: the same steps, the same peaks as the re-solving loop within
+    1e-6 (both converge every step to 0.1 N), in about two evaluations per step instead of three."""
     result = run_simulation(load_simulation(None))
     s = result.summary
     assert s["complete"] and s["steps"] == 6673 and s["fine_steps"] == 2300
-    assert abs(s["mean_iterations"] - 3.04) < 0.01
+    got = {"max_wheel_rail_force_N": s["max_wheel_rail_force_N"], "max_acc_mid_mps2": s["max_bridge_acc_mps2"]["span_4_8"],
+           "max_disp_mid_m": s["max_bridge_disp_m"]["span_4_8"], "max_interface_force_N": s["max_interface_force_N"]}
+    for key, ref in SECANT_REFERENCE.items():
+        assert abs(got[key] / ref - 1.0) < 1e-6, (key, got[key], ref)
+    assert 2.0 <= s["mean_iterations"] < 2.2

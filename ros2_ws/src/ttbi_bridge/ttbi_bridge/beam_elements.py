@@ -15,6 +15,7 @@ consistent (reciprocal).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def shear_parameter(E: float, G: float, kappa: float, A: float, I: float, L: float) -> float:
@@ -69,33 +70,39 @@ def element_mass(rho_A: float, L: float, phi: float = 0.0, rho_I: float = 0.0) -
     return translational + rotary
 
 
-def shape_functions(xi: np.ndarray, L: np.ndarray | float, phi: np.ndarray | float = 0.0) -> np.ndarray:
-    """Interpolation functions of w at local coordinate xi = x/L in [0, 1], shape (n, 4).
+@njit(cache=True)
+def shape_functions_at(xi, L, phi, out):
+    """Interpolation functions of w at local coordinate xi = x/L in [0, 1] of one element of
+    length L (m) and shear parameter phi, into ``out`` (4,):
 
-    w(xi) = N1 w1 + N2 theta1 + N3 w2 + N4 theta2, vectorised over xi (and L, phi per point).
-    For phi = 0 these are the Hermite cubics. Friedman and Kosmatka (1993), eq. (13).
+    w(xi) = N1 w1 + N2 theta1 + N3 w2 + N4 theta2 (Friedman and Kosmatka 1993, eq. (13));
+    for phi = 0 these are the Hermite cubics of the Euler-Bernoulli element.
     """
-    xi = np.asarray(xi, dtype=float)
-    L = np.asarray(L, dtype=float)
-    phi = np.asarray(phi, dtype=float)
     x2 = xi * xi
     x3 = x2 * xi
-    if not np.any(phi):
-        # Hermite cubics (Euler-Bernoulli); the common case of the rail, kept lean.
-        N = np.empty(xi.shape + (4,))
-        N[..., 0] = 2.0 * x3 - 3.0 * x2 + 1.0
-        N[..., 1] = L * (x3 - 2.0 * x2 + xi)
-        N[..., 2] = 3.0 * x2 - 2.0 * x3
-        N[..., 3] = L * (x3 - x2)
-        return N
     s = 1.0 / (1.0 + phi)
-    N = np.empty(xi.shape + (4,))
-    L = np.broadcast_to(L, xi.shape)
-    N[..., 0] = s * (2.0 * x3 - 3.0 * x2 - phi * xi + 1.0 + phi)
-    N[..., 1] = s * L * (x3 - (2.0 + 0.5 * phi) * x2 + (1.0 + 0.5 * phi) * xi)
-    N[..., 2] = -s * (2.0 * x3 - 3.0 * x2 - phi * xi)
-    N[..., 3] = s * L * (x3 - (1.0 - 0.5 * phi) * x2 - 0.5 * phi * xi)
-    return N
+    out[0] = s * (2.0 * x3 - 3.0 * x2 - phi * xi + 1.0 + phi)
+    out[1] = s * L * (x3 - (2.0 + 0.5 * phi) * x2 + (1.0 + 0.5 * phi) * xi)
+    out[2] = -s * (2.0 * x3 - 3.0 * x2 - phi * xi)
+    out[3] = s * L * (x3 - (1.0 - 0.5 * phi) * x2 - 0.5 * phi * xi)
+
+
+@njit(cache=True)
+def _shape_functions_rows(xi, L, phi, out):
+    for i in range(xi.size):
+        shape_functions_at(xi[i], L[i], phi[i], out[i])
+
+
+def shape_functions(xi: np.ndarray, L: np.ndarray | float, phi: np.ndarray | float = 0.0) -> np.ndarray:
+    """:func:`shape_functions_at` for many points: shape xi.shape + (4,), L and phi given per
+    point or once for all."""
+    xi = np.asarray(xi, dtype=float)
+    flat = np.ascontiguousarray(xi.ravel())
+    L = np.ascontiguousarray(np.broadcast_to(np.asarray(L, dtype=float), xi.shape).ravel())
+    phi = np.ascontiguousarray(np.broadcast_to(np.asarray(phi, dtype=float), xi.shape).ravel())
+    out = np.empty((flat.size, 4))
+    _shape_functions_rows(flat, L, phi, out)
+    return out.reshape(xi.shape + (4,))
 
 
 class BeamLine:

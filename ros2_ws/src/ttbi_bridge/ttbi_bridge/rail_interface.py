@@ -11,26 +11,34 @@ G = K_eff^-1 restricted to these DOFs, contact forces l at positions x give exac
 (B: consistent nodal loads of point forces, N: the elements' shape functions, the same ones
 that ttbi_bridge.beam_elements uses for the full model). The STM loop iterates over this
 instead of re-solving the whole track-bridge system in every iteration.
+
+The look-ups are kept as flat tables (``element_*``, ``sample_*``) so that the compiled STM
+iteration (ttbi_contact.stm_iteration) uses them through :func:`add_point_loads` and
+:func:`rail_displacement_into`, the same functions as the methods here.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .beam_elements import BeamLine
+from .beam_elements import BeamLine, shape_functions_at
 
 
 class RailInterface:
     """Rail DOFs under the detection zones and force points of one step, with their look-ups."""
 
     def __init__(self, line: BeamLine, sample_positions_m: np.ndarray, force_positions_m: np.ndarray):
-        self.line = line
-        samples = np.asarray(sample_positions_m, dtype=float)
-        _, dofs, N, _ = line.locate(np.concatenate([samples, np.asarray(force_positions_m, dtype=float)]))
-        self.dofs = np.unique(dofs[dofs >= 0])          # global DOF indices, sorted
-        sample_dofs = dofs[:samples.size]
-        self._sample_local = np.searchsorted(self.dofs, np.maximum(sample_dofs, 0))
-        self._sample_N = np.where(sample_dofs >= 0, N[:samples.size], 0.0)
+        samples = np.ascontiguousarray(sample_positions_m, dtype=float)
+        points = np.ascontiguousarray(force_positions_m, dtype=float)
+        (self.dofs, elements, self.element_local, self.sample_local, self.sample_N) = _interface_tables(
+            line.node_x, line.lengths, line.phi, line.element_dofs, samples, points)
+        # The interface's elements: start x (m), length (m), shear parameter, local DOF index (-1: fixed).
+        self.element_x0_m = line.node_x[elements]
+        self.element_length_m = line.lengths[elements]
+        self.element_phi = line.phi[elements]
+        self.line_start_m = line.start_m
+        self.line_end_m = line.end_m
 
     @property
     def size(self) -> int:
@@ -38,15 +46,96 @@ class RailInterface:
 
     def rail_displacement_m(self, q: np.ndarray) -> np.ndarray:
         """Rail displacement (m, up) at the sample positions from the interface DOF values q."""
-        return np.einsum("ij,ij->i", self._sample_N, q[self._sample_local])
+        out = np.empty(self.sample_N.shape[0])
+        rail_displacement_into(self.sample_local, self.sample_N, np.ascontiguousarray(q, dtype=float), out)
+        return out
 
     def load_vector(self, positions_m: np.ndarray, forces_down_N: np.ndarray) -> np.ndarray:
-        """Consistent nodal loads on the interface DOFs of downward point forces (N) at x (m)."""
-        _, dofs, N, _ = self.line.locate(np.asarray(positions_m, dtype=float))
-        loads = N * (-np.asarray(forces_down_N, dtype=float))[:, None]
-        keep = dofs >= 0
-        local = np.searchsorted(self.dofs, dofs[keep])
-        local = np.minimum(local, self.dofs.size - 1)
-        if not np.array_equal(self.dofs[local], dofs[keep]):
-            raise ValueError("a contact force lies outside the rail elements of this step's detection zones")
-        return np.bincount(local, weights=loads[keep], minlength=self.dofs.size)
+        """Consistent nodal loads on the interface DOFs of downward point forces (N) at x (m);
+        a force beyond the ends of the rail line carries nothing (it is off the structure)."""
+        loads = np.zeros(self.dofs.size)
+        outside = add_point_loads(self.element_x0_m, self.element_length_m, self.element_phi, self.element_local,
+                                  self.line_start_m, self.line_end_m, np.ascontiguousarray(positions_m, dtype=float),
+                                  np.ascontiguousarray(forces_down_N, dtype=float), 1.0, loads)
+        if outside:
+            raise ValueError(f"{outside} contact force(s) lie outside the rail elements of this step's detection zones")
+        return loads
+
+
+@njit(cache=True)
+def add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                    positions, forces_down, sign, loads):
+    """Add the consistent nodal loads of downward point forces at x (m) to ``loads`` (over the
+    interface DOFs), times ``sign`` (1: the upward nodal loads of the equations of motion);
+    returns the number of forces on the rail line but outside the interface elements."""
+    N = np.empty(4)
+    outside = 0
+    last = element_x0.size - 1
+    for p in range(positions.size):
+        x = positions[p]
+        if x < line_start or x > line_end:
+            continue
+        e = np.searchsorted(element_x0, x, side="right") - 1
+        if e < 0 or e > last or x > element_x0[e] + element_length[e] * (1.0 + 1e-12):
+            outside += 1
+            continue
+        shape_functions_at((x - element_x0[e]) / element_length[e], element_length[e], element_phi[e], N)
+        for m in range(4):
+            d = element_local[e, m]
+            if d >= 0:
+                loads[d] -= sign * N[m] * forces_down[p]
+    return outside
+
+
+@njit(cache=True)
+def rail_displacement_into(sample_local, sample_N, q, out):
+    """w(s) = N(s) q at every sample (m, up), into ``out``."""
+    for i in range(out.size):
+        w = 0.0
+        for m in range(4):
+            w += sample_N[i, m] * q[sample_local[i, m]]
+        out[i] = w
+
+
+@njit(cache=True)
+def _element_of(node_x, x):
+    """Index of the element that holds x (m), as BeamLine.locate: clipped to the line."""
+    e = np.searchsorted(node_x, x, side="right") - 1
+    return min(max(e, 0), node_x.size - 2)
+
+
+@njit(cache=True)
+def _interface_tables(node_x, lengths, phi, element_dofs, samples, points):
+    """The interface of :class:`RailInterface`: its DOFs (sorted global indices), elements,
+    the elements' local DOF indices (-1: fixed), and for every sample the local DOF indices
+    and shape functions (0 off the line or on a fixed DOF)."""
+    n_s = samples.size
+    element = np.empty(n_s + points.size, dtype=np.int64)
+    for i in range(n_s):
+        element[i] = _element_of(node_x, samples[i])
+    for i in range(points.size):
+        element[n_s + i] = _element_of(node_x, points[i])
+    elements = np.unique(element)
+    global_dofs = element_dofs[elements]
+    dofs = np.unique(global_dofs.ravel())
+    dofs = dofs[dofs >= 0]
+    local = np.full(global_dofs.shape, -1, dtype=np.int64)
+    for e in range(elements.size):
+        for m in range(4):
+            if global_dofs[e, m] >= 0:
+                local[e, m] = np.searchsorted(dofs, global_dofs[e, m])
+    sample_local = np.zeros((n_s, 4), dtype=np.int64)
+    sample_N = np.zeros((n_s, 4))
+    N = np.empty(4)
+    for i in range(n_s):
+        x = samples[i]
+        if x < node_x[0] or x > node_x[-1]:
+            continue
+        g = element[i]
+        e = np.searchsorted(elements, g)
+        shape_functions_at((x - node_x[g]) / lengths[g], lengths[g], phi[g], N)
+        for m in range(4):
+            if local[e, m] >= 0:
+                sample_local[i, m] = local[e, m]
+                sample_N[i, m] = N[m]
+    return dofs, elements, local, sample_local, sample_N

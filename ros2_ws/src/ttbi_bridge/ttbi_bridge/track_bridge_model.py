@@ -106,7 +106,6 @@ class TrackBridgeModel:
         self._rail_dof_position = -np.ones(self.n_dof, dtype=int)
         self._rail_dof_position[self._rail_dofs] = np.arange(self._rail_dofs.size)
         self._rail_flexibility = {}
-        self._flexibility_blocks = {}
         self._dead_load_state()
 
     # ------------------------------------------------------------------ assembly
@@ -340,10 +339,6 @@ class TrackBridgeModel:
         A fixed property of the structure for a step size: K_eff^-1 over all rail DOFs is
         computed once per dt (one banded solve per rail DOF) and sliced for every step."""
         dofs = np.asarray(interface_dofs, dtype=int)
-        key = (dt, dofs.tobytes())
-        block = self._flexibility_blocks.get(key)
-        if block is not None:
-            return block
         full = self._rail_flexibility.get(dt)
         if full is None:
             unit = np.zeros((self.n_dof, self._rail_dofs.size))
@@ -351,13 +346,9 @@ class TrackBridgeModel:
             full = self.integrator.effective_solver(dt).solve(unit)[self._rail_dofs]
             self._rail_flexibility[dt] = full
         pos = self._rail_dof_position[dofs]
-        if np.any(pos < 0):
+        if pos.min(initial=0) < 0:
             raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
-        if len(self._flexibility_blocks) > 256:      # the wheels have moved on: forget old blocks
-            self._flexibility_blocks.clear()
-        block = full[np.ix_(pos, pos)]
-        self._flexibility_blocks[key] = block
-        return block
+        return full[pos[:, None], pos]
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""

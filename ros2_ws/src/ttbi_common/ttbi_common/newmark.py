@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+from numba import njit
 
 
 def newmark_parameters(scenario: dict) -> tuple:
@@ -179,6 +180,12 @@ class NewmarkIntegrator:
         a3 = 1.0 / (2.0 * b) - 1.0
         a4 = g / b - 1.0
         a5 = dt * (g / (2.0 * b) - 1.0)
+        if self.sparse:
+            # The same sum in one compiled pass over both sparse matrices (no temporaries).
+            out = np.empty(self.n)
+            _csr_pair_predictor(self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
+                                self.C.indptr, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
+            return out
         return self.M @ (a0 * s.u + a2 * s.v + a3 * s.a) + self.C @ (a1 * s.u + a4 * s.v + a5 * s.a)
 
     def solve_displacement(self, dt: float, rhs_total: np.ndarray) -> np.ndarray:
@@ -187,10 +194,9 @@ class NewmarkIntegrator:
 
     def complete_state(self, dt: float, u_next: np.ndarray) -> NewmarkState:
         """Velocity and acceleration at n+1 from u_{n+1} (Newmark's update formulas)."""
-        b, g = self.beta, self.gamma
         s = self.state
-        a_next = (u_next - s.u) / (b * dt * dt) - s.v / (b * dt) - (1.0 / (2.0 * b) - 1.0) * s.a
-        v_next = s.v + dt * ((1.0 - g) * s.a + g * a_next)
+        v_next, a_next = _newmark_update(s.u, s.v, s.a, np.ascontiguousarray(u_next, dtype=float), self.beta,
+                                         self.gamma, dt)
         return NewmarkState(u_next, v_next, a_next)
 
     def tentative_step(self, dt: float, force_next: np.ndarray) -> NewmarkState:
@@ -201,3 +207,31 @@ class NewmarkIntegrator:
     def commit(self, new_state: NewmarkState) -> None:
         """Make ``new_state`` the committed state that the next step starts from."""
         self.state = new_state
+
+
+@njit(cache=True)
+def _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a,
+                        m_u, m_v, m_a, c_u, c_v, c_a, out):
+    """out = M (m_u u + m_v v + m_a a) + C (c_u u + c_v v + c_a a) for CSR matrices M, C."""
+    for i in range(out.size):
+        total = 0.0
+        for k in range(m_indptr[i], m_indptr[i + 1]):
+            j = m_indices[k]
+            total += m_data[k] * (m_u * u[j] + m_v * v[j] + m_a * a[j])
+        for k in range(c_indptr[i], c_indptr[i + 1]):
+            j = c_indices[k]
+            total += c_data[k] * (c_u * u[j] + c_v * v[j] + c_a * a[j])
+        out[i] = total
+
+
+@njit(cache=True)
+def _newmark_update(u, v, a, u_next, beta, gamma, dt):
+    """Newmark's update formulas (Bathe, Table 9.3):
+    a_{n+1} = (u_{n+1} - u_n) / (beta dt^2) - v_n / (beta dt) - (1 / (2 beta) - 1) a_n,
+    v_{n+1} = v_n + dt ((1 - gamma) a_n + gamma a_{n+1})."""
+    a_next = np.empty(u.size)
+    v_next = np.empty(u.size)
+    for i in range(u.size):
+        a_next[i] = (u_next[i] - u[i]) / (beta * dt * dt) - v[i] / (beta * dt) - (1.0 / (2.0 * beta) - 1.0) * a[i]
+        v_next[i] = v[i] + dt * ((1.0 - gamma) * a[i] + gamma * a_next[i])
+    return v_next, a_next

@@ -20,8 +20,11 @@ import numpy as np
 
 from ttbi_common.scenario import check_keys, get_choice, get_number, get_section
 
-from .hertz import TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force
-from .multipoint import contact_points, single_contact_points, zone_offsets_m
+from numba import njit
+
+from .hertz import (LAW_HERTZ, LAW_LINEAR, TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force,
+                    law_force, law_stiffness)
+from .multipoint import contact_points, zone_contacts, zone_offsets_m
 
 NARROW_HALF_WIDTH_M = 2.0e-3
 NARROW_SPACING_M = 0.5e-3
@@ -59,6 +62,7 @@ class ContactState:
     point_x_m: np.ndarray            # x of every contact point (m)
     point_force_N: np.ndarray        # force of every contact point (N)
     point_wheel: np.ndarray          # index of the wheel each point belongs to
+    point_compression_m: np.ndarray | None = None   # spring compression at every point (m; <= 0: gap)
 
     def shares(self) -> np.ndarray:
         """Each point's share of its wheel's force (equal shares on a wheel without force)."""
@@ -125,38 +129,36 @@ class WheelRailContact:
         return DetectionZones(wheel_x_m, offsets, ~near, self._narrow.size)
 
     # ------------------------------------------------------------------ forces
+    @property
+    def law(self) -> int:
+        """Contact law code of the compiled kernels (hertz.LAW_HERTZ or hertz.LAW_LINEAR)."""
+        return LAW_HERTZ if self.kind == "hertz" else LAW_LINEAR
+
+    @property
+    def radius_or_point_m(self) -> float:
+        """Wheel radius (m) for the zone search; -1 for a point follower (no radius)."""
+        return -1.0 if self.radius_m is None else float(self.radius_m)
+
     def evaluate(self, zones: "DetectionZones", wheel_disp_m, surface_m) -> ContactState:
         """Contact forces for wheel-centre displacements y_w (m) over rail surfaces s (m).
 
         ``surface_m`` is rail displacement + irregularity at ``zones.samples`` (m, upward).
-        Wheels on a narrow zone have exactly one contact point (module doc) and are evaluated
-        together; wheels on a wide zone go through the full multi-point search.
+        Wheels on a narrow zone have exactly one contact point (module doc); wheels on a wide
+        zone go through the full multi-point search (evaluate_zones).
         """
         x_w = zones.wheel_x_m
         n = self.n_wheels
         if self.kind == "prescribed":
             return ContactState(self.prescribed.copy(), x_w.copy(), self.prescribed.copy(), np.arange(n))
-        idx = zones.narrow_idx
-        pos, comp = single_contact_points(self._narrow, surface_m[zones.narrow_rows], wheel_disp_m[idx],
-                                          self.radius_m)
-        if zones.wide_idx.size == 0:
-            force = self._law(comp)
-            return ContactState(force, x_w + pos, force.copy(), idx)
-        xs, fs, ws = [x_w[idx] + pos], [self._law(comp)], [idx]
-        for i in zones.wide_idx:
-            lo, hi = zones.bounds[i], zones.bounds[i + 1]
-            pos, comp = contact_points(zones.offsets[i], surface_m[lo:hi], wheel_disp_m[i], self.radius_m)
-            if pos.size == 0:
-                pos, comp = np.zeros(1), np.zeros(1)
-            xs.append(x_w[i] + pos)
-            fs.append(self._law(comp))
-            ws.append(np.full(pos.size, i))
-        point_w = np.concatenate(ws)
-        order = np.argsort(point_w, kind="stable")
-        point_f = np.concatenate(fs)[order]
-        point_w = point_w[order]
-        return ContactState(np.bincount(point_w, weights=point_f, minlength=n), np.concatenate(xs)[order],
-                            point_f, point_w)
+        cap = zones.samples.size + n
+        out_x, out_c, out_f, out_w = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap, dtype=np.int64)
+        count = evaluate_zones(zones.bounds, zones.xi, zones.single, x_w, np.ascontiguousarray(wheel_disp_m, float),
+                               np.ascontiguousarray(surface_m, float), self.radius_or_point_m, self.law,
+                               self.G or 0.0, float(self.linear_k), out_x, out_c, out_f, out_w)
+        point_f = out_f[:count].copy()
+        point_w = out_w[:count].copy()
+        return ContactState(np.bincount(point_w, weights=point_f, minlength=n), out_x[:count].copy(), point_f,
+                            point_w, out_c[:count].copy())
 
     def _law(self, compression_m: np.ndarray) -> np.ndarray:
         if self.kind == "hertz":
@@ -189,16 +191,82 @@ class WheelRailContact:
 
 
 class DetectionZones:
-    """The detection zones of all wheels for one time step, and their sample points."""
+    """The detection zones of all wheels for one time step, and their sample points.
+
+    Zone i holds the samples ``bounds[i]:bounds[i + 1]`` at x = wheel_x_m[i] + xi; ``single``
+    marks the narrow zones (one contact point).
+    """
 
     def __init__(self, wheel_x_m: np.ndarray, offsets: list, narrow: np.ndarray, narrow_size: int):
         self.wheel_x_m = wheel_x_m
         self.offsets = offsets
-        self.bounds = np.cumsum([0] + [len(o) for o in offsets])
-        self.narrow_idx = np.flatnonzero(narrow)
-        self.wide_idx = np.flatnonzero(~narrow)
-        self.narrow_rows = self.bounds[self.narrow_idx][:, None] + np.arange(narrow_size)
-        self.samples = np.concatenate([xw + xi for xw, xi in zip(wheel_x_m, offsets)])
+        self.single = np.ascontiguousarray(narrow, dtype=np.bool_)
+        if self.single.all():
+            # The common case (no wheel near an RSSI): equal zones, built without a Python loop.
+            self.bounds = np.arange(wheel_x_m.size + 1) * narrow_size
+            self.xi = np.tile(offsets[0], wheel_x_m.size) if wheel_x_m.size else np.zeros(0)
+            self.samples = np.repeat(wheel_x_m, narrow_size) + self.xi
+        else:
+            self.bounds = np.cumsum([0] + [len(o) for o in offsets])
+            self.xi = np.concatenate(offsets)
+            self.samples = np.repeat(wheel_x_m, np.diff(self.bounds)) + self.xi
+
+
+@njit(cache=True)
+def evaluate_zones(bounds, xi, single, wheel_x, wheel_disp, surface, radius, law, hertz_G, linear_k,
+                   out_x, out_compression, out_force, out_wheel):
+    """Contact points of all wheels (paper 2.5.3): for each wheel in turn, the zone search
+    (multipoint.zone_contacts; a wheel without contact keeps one point of zero force under its
+    centre) and the contact law at each point. Writes x (m), compression (m), force (N) and
+    wheel index of every point, wheel by wheel; returns the number of points."""
+    count = 0
+    for i in range(wheel_x.size):
+        lo, hi = bounds[i], bounds[i + 1]
+        m = zone_contacts(xi[lo:hi], surface[lo:hi], wheel_disp[i], radius, single[i], 0.0,
+                          out_x[count:], out_compression[count:])
+        if m == 0:
+            out_x[count] = 0.0
+            out_compression[count] = 0.0
+            m = 1
+        for j in range(count, count + m):
+            out_x[j] += wheel_x[i]
+            out_force[j] = law_force(out_compression[j], law, hertz_G, linear_k)
+            out_wheel[j] = i
+        count += m
+    return count
+
+
+@njit(cache=True)
+def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz_G, linear_k, sweeps):
+    """Next STM iterate of the wheel forces (N) from an evaluation made under ``forces``
+    (stm.py, module doc).
+
+    Within a step the compression of every contact point of wheel i changes by
+    -[C (f - forces)]_i when the wheel forces change to f (C: the wheels' compliance, m/N,
+    from both subsystems). The returned f solves f = sum of the contact law over each
+    wheel's points at those compressions, by ``sweeps`` Newton steps: the first is the plain
+    Newton step (I + diag(k) C) df = H - f with the tangent stiffness k (N/m); the others
+    take the curvature of the Hertz law into account, which leaves for the next evaluation
+    only the change of the contact points themselves. Hertz forces stay >= 0.
+    """
+    n = forces.size
+    f = forces.copy()
+    for _ in range(sweeps):
+        change = compliance @ (f - forces)
+        residual = -f
+        jacobian = np.eye(n)
+        stiffness = np.zeros(n)
+        for j in range(point_wheel.size):
+            w = point_wheel[j]
+            delta = point_compression[j] - change[w]
+            residual[w] += law_force(delta, law, hertz_G, linear_k)
+            stiffness[w] += law_stiffness(delta, law, hertz_G, linear_k)
+        for i in range(n):
+            jacobian[i, :] += stiffness[i] * compliance[i, :]
+        f = f + np.linalg.solve(jacobian, residual)
+        if law == LAW_HERTZ:
+            f = np.maximum(f, 0.0)
+    return f
 
 
 def build_contact(scenario: dict, vehicle, rssi: list) -> WheelRailContact:

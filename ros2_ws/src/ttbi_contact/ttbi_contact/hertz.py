@@ -9,6 +9,7 @@ G = 4.57 R^-0.149 x 10^-8 for a conical tread, 3.86 R^-0.115 x 10^-8 for a worn 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 TREAD_TYPES = ("conical", "worn")
 
@@ -31,3 +32,25 @@ def hertz_force(compression_m, G: float):
 def hertz_compression(force_N, G: float):
     """Compression delta = G F^(2/3) (m) that carries the force F (N >= 0)."""
     return G * np.maximum(np.asarray(force_N, dtype=float), 0.0) ** (2.0 / 3.0)
+
+
+LAW_HERTZ = 0           # contact law codes of the compiled STM iteration (stm_iteration.py)
+LAW_LINEAR = 1
+
+
+@njit(cache=True)
+def law_force(compression_m, law, G, linear_k):
+    """Force (N) of one contact spring at compression delta (m): Hertz (delta/G)^1.5 for
+    delta > 0, else 0 (LAW_HERTZ); k delta, bilateral (LAW_LINEAR, the benchmark spring)."""
+    if law == LAW_HERTZ:
+        return (compression_m / G) ** 1.5 if compression_m > 0.0 else 0.0
+    return linear_k * compression_m
+
+
+@njit(cache=True)
+def law_stiffness(compression_m, law, G, linear_k):
+    """Tangent stiffness dF/d(delta) (N/m) at compression delta (m): 1.5 delta^0.5 / G^1.5
+    for Hertz (0 off the rail), k for the linear spring."""
+    if law == LAW_HERTZ:
+        return 1.5 * np.sqrt(compression_m) / G ** 1.5 if compression_m > 0.0 else 0.0
+    return linear_k

@@ -22,6 +22,7 @@ contact height is exact to far below a micrometre for sub-millimetre sampling.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def circle_sag_m(xi_m: np.ndarray, radius_m: float) -> np.ndarray:
@@ -36,35 +37,68 @@ def zone_offsets_m(half_width_m: float, spacing_m: float) -> np.ndarray:
     return spacing_m * np.arange(-n, n + 1)
 
 
-def local_maxima(values: np.ndarray) -> np.ndarray:
-    """Indices of the local maxima of a sampled curve (ends included when they are maxima)."""
-    v = np.asarray(values)
-    if v.size == 1:
-        return np.array([0])
-    left = np.empty(v.size, dtype=bool)
-    right = np.empty(v.size, dtype=bool)
-    left[0] = True
-    left[1:] = v[1:] > v[:-1]
-    right[-1] = True
-    right[:-1] = v[:-1] >= v[1:]
-    return np.flatnonzero(left & right)
+@njit(cache=True)
+def zone_contacts(xi_m, surface_m, wheel_centre_disp_m, radius_m, single, minimum_m, out_xi_m, out_value_m):
+    """Contact points of one wheel over its detection zone; returns their number.
+
+    Writes into ``out_xi_m`` / ``out_value_m`` (from index 0) the offset xi (m) and the
+    penetration p (m, > 0: spring compression) of every local maximum of
+    p(xi) = s(xi) - y_w - sag(xi) above ``minimum_m``, each refined by the parabola through
+    the three samples around it (ends kept as they are), in order of xi.
+
+    ``single`` (a narrow zone over a smooth rail, where p has one maximum): exactly one point,
+    the refined global maximum, whatever its sign (<= 0: the wheel is off the rail).
+    ``radius_m`` <= 0: a point follower, one point at xi = 0 with p = s(0) - y_w (the linear
+    benchmark spring). A zone without a maximum above ``minimum_m`` gives 0 points.
+    """
+    n = xi_m.size
+    if radius_m <= 0.0:
+        out_xi_m[0] = 0.0
+        out_value_m[0] = surface_m[0] - wheel_centre_disp_m
+        return 1
+    p = np.empty(n)
+    for j in range(n):
+        p[j] = surface_m[j] - wheel_centre_disp_m - (radius_m - np.sqrt(max(radius_m * radius_m - xi_m[j] * xi_m[j], 0.0)))
+    h = xi_m[1] - xi_m[0] if n > 1 else 0.0
+    if single:
+        i = 0
+        for j in range(1, n):
+            if p[j] > p[i]:
+                i = j
+        i = min(max(i, 1), n - 2) if n > 2 else i
+        if n > 2:
+            xs, v = _parabola_top(p[i - 1], p[i], p[i + 1], True)
+            out_xi_m[0] = xi_m[i] + xs * h
+            out_value_m[0] = v
+        else:
+            out_xi_m[0] = xi_m[i]
+            out_value_m[0] = p[i]
+        return 1
+    count = 0
+    for j in range(n):
+        left = j == 0 or p[j] > p[j - 1]
+        right = j == n - 1 or p[j] >= p[j + 1]
+        if left and right and p[j] > minimum_m:
+            if 0 < j < n - 1:
+                xs, v = _parabola_top(p[j - 1], p[j], p[j + 1], False)
+                out_xi_m[count] = xi_m[j] + xs * h
+                out_value_m[count] = v
+            else:
+                out_xi_m[count] = xi_m[j]
+                out_value_m[count] = p[j]
+            count += 1
+    return count
 
 
-def refine_maxima(xi: np.ndarray, values: np.ndarray, idx: np.ndarray):
-    """Parabolic refinement of grid maxima: (positions xi*, values p*) for each index."""
-    x_out = xi[idx].astype(float).copy()
-    v_out = values[idx].astype(float).copy()
-    inner = (idx > 0) & (idx < values.size - 1)
-    if np.any(inner):
-        i = idx[inner]
-        ym, y0, yp = values[i - 1], values[i], values[i + 1]
-        denom = ym - 2.0 * y0 + yp
-        safe = denom < 0.0
-        shift = np.where(safe, 0.5 * (ym - yp) / np.where(safe, denom, -1.0), 0.0)
-        h = xi[i + 1] - xi[i]
-        x_out[inner] = xi[i] + shift * h
-        v_out[inner] = y0 - 0.25 * (ym - yp) * shift
-    return x_out, v_out
+@njit(cache=True)
+def _parabola_top(ym, y0, yp, clip):
+    """Vertex of the parabola through (-1, ym), (0, y0), (1, yp): (shift in samples, value);
+    no shift where the three samples are not concave. ``clip``: shift kept within +/-1."""
+    denom = ym - 2.0 * y0 + yp
+    shift = 0.5 * (ym - yp) / denom if denom < 0.0 else 0.0
+    if clip:
+        shift = min(max(shift, -1.0), 1.0)
+    return shift, y0 - 0.25 * (ym - yp) * shift
 
 
 def contact_points(xi_m: np.ndarray, rail_surface_m: np.ndarray, wheel_centre_disp_m: float,
@@ -74,35 +108,11 @@ def contact_points(xi_m: np.ndarray, rail_surface_m: np.ndarray, wheel_centre_di
     ``radius_m`` None: a point follower (single point at xi = 0, compression may be <= 0,
     for the linear benchmark spring).
     """
-    if radius_m is None:
-        return np.array([0.0]), np.array([rail_surface_m[0] - wheel_centre_disp_m])
-    p = rail_surface_m - wheel_centre_disp_m - circle_sag_m(xi_m, radius_m)
-    idx = local_maxima(p)
-    idx = idx[p[idx] > 0.0]
-    if idx.size == 0:
-        return np.zeros(0), np.zeros(0)
-    return refine_maxima(xi_m, p, idx)
-
-
-def single_contact_points(xi_m: np.ndarray, rail_surface_m: np.ndarray, wheel_centre_disp_m: np.ndarray,
-                          radius_m: float | None):
-    """One contact point per wheel for many wheels at once (rows of ``rail_surface_m``).
-
-    For narrow zones over a smooth rail, where the penetration has a single maximum: returns
-    (offsets xi (m), compressions (m), possibly <= 0 = no contact) per row.
-    """
-    y = np.asarray(wheel_centre_disp_m, dtype=float)[:, None]
-    if radius_m is None:
-        return np.zeros(len(y)), rail_surface_m[:, 0] - y[:, 0]
-    p = rail_surface_m - y - circle_sag_m(xi_m, radius_m)[None, :]
-    i = np.minimum(np.maximum(np.argmax(p, axis=1), 1), xi_m.size - 2)
-    rows = np.arange(p.shape[0])
-    ym, y0, yp = p[rows, i - 1], p[rows, i], p[rows, i + 1]
-    denom = ym - 2.0 * y0 + yp
-    safe = denom < 0.0
-    shift = np.where(safe, 0.5 * (ym - yp) / np.where(safe, denom, -1.0), 0.0)
-    shift = np.minimum(np.maximum(shift, -1.0), 1.0)
-    return xi_m[i] + shift * (xi_m[1] - xi_m[0]), y0 - 0.25 * (ym - yp) * shift
+    xi = np.ascontiguousarray(xi_m, dtype=float)
+    out_xi, out_p = np.empty(max(xi.size, 1)), np.empty(max(xi.size, 1))
+    count = zone_contacts(xi, np.ascontiguousarray(rail_surface_m, dtype=float), float(wheel_centre_disp_m),
+                          -1.0 if radius_m is None else float(radius_m), False, 0.0, out_xi, out_p)
+    return out_xi[:count].copy(), out_p[:count].copy()
 
 
 def actual_centre_path(wheel_x_m: np.ndarray, profile, radius_m: float, half_width_m: float,
@@ -117,11 +127,12 @@ def actual_centre_path(wheel_x_m: np.ndarray, profile, radius_m: float, half_wid
     xi = zone_offsets_m(half_width_m, spacing_m)
     path = np.empty(len(wheel_x_m))
     contacts = []
-    sag = circle_sag_m(xi, radius_m)
+    out_xi, out_p = np.empty(xi.size), np.empty(xi.size)
     for i, xw in enumerate(wheel_x_m):
-        p = profile(xw + xi) - sag
-        idx = local_maxima(p)
-        xs, vs = refine_maxima(xi, p, idx)
+        # The wheel centre at 0 over the rail surface r: every local maximum of r - sag.
+        count = zone_contacts(xi, np.asarray(profile(xw + xi), dtype=float), 0.0, float(radius_m), False, -np.inf,
+                              out_xi, out_p)
+        xs, vs = out_xi[:count], out_p[:count]
         top = vs.max()
         path[i] = top
         contacts.append(xw + xs[vs >= top - 1e-9])

@@ -27,11 +27,20 @@ small matrix products instead of two solves and one exchange with each node per 
 The subsystems are reached only through the methods below (``VehicleSubsystem`` and
 ``TrackBridgeSubsystem``): an object in this process or a proxy for a ROS 2 node.
 
-The iteration is a fixed point F = H(F) on the wheel forces. Each wheel's force is updated
-by a secant step on its own residual r = H(F) - F (the wheels are only weakly coupled within
-one step), starting from the relaxation factor that converged in the previous step. Plain
-repetition would diverge: the Hertz spring is stiffer than a wheel's or the rail's
-effective stiffness in one step.
+The iteration solves F = H(F) on the wheel forces (H: the contact model's forces for the
+subsystems' responses to F) by Newton's method on the condensed responses. A unit force on
+wheel j moves wheel i by D[i, j] and the rail under wheel i by -(B^T G B)[i, j] (B: the
+nodal loads of unit wheel forces at the contact points, ttbi_bridge.rail_interface),
+so the compression of wheel i changes by -C[i, j], C = D + B^T G B (m/N), and
+
+    (I + diag(k) C) dF = H(F) - F,       k: tangent contact stiffness of each wheel (N/m)
+
+gives the next forces. Plain repetition F <- H(F) would diverge: the Hertz spring (about
+1.4e9 N/m at the static load) is stiffer than a wheel's or the rail's effective stiffness in
+one step (k C > 1). C is built once per step from the contact points the step starts with;
+k is taken from each evaluation, so a wheel that leaves the rail (k = 0) drops its force in
+one update. The iteration runs compiled (stm_iteration.iterate_step); about two evaluations
+per step reach the tolerance (the per-wheel secant update used before needed three).
 """
 
 from __future__ import annotations
@@ -45,6 +54,9 @@ from ttbi_common.newmark import newmark_parameters
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
 from .contact_model import ContactState, WheelRailContact
+from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
+
+NEWTON_SWEEPS = 3       # Newton steps on the condensed model per evaluation (contact_model.newton_forces)
 
 
 class VehicleSubsystem(Protocol):
@@ -127,7 +139,6 @@ class StaggeredTimeMarching:
         self.static_loads_N = None
         self.force_scale_N = 1.0
         self.state: ContactState | None = None
-        self._relaxation = None
 
     # ------------------------------------------------------------------ static start
     def static_start(self, t0: float = 0.0) -> ContactState:
@@ -154,7 +165,6 @@ class StaggeredTimeMarching:
         self.static_loads_N = loads
         self.force_scale_N = float(max(np.max(np.abs(loads)), 1.0)) if loads.size else 1.0
         self.state = state
-        self._relaxation = np.full(self.vehicle.n_wheels, 0.5)
         self._history = None
         return state
 
@@ -229,7 +239,8 @@ class StaggeredTimeMarching:
         shift = x_w - self.vehicle.wheel_positions_m(t_next - dt)
         points = self.state
         point_x = points.point_x_m + shift[points.point_wheel]
-        load = forces[points.point_wheel] * points.shares()
+        shares = points.shares()
+        load = forces[points.point_wheel] * shares
         # Step 2 for the predicted forces, then the same responses for any forces as affine maps.
         rail = self.track.rail_interface(samples, point_x)
         b_pred = rail.load_vector(point_x, load)
@@ -237,39 +248,24 @@ class StaggeredTimeMarching:
         f_pred = forces.copy()
         D = self.vehicle.wheel_flexibility_m_per_N(dt)
         G = self.track.interface_flexibility(dt, rail.dofs)
-        omega = self._relaxation.copy()
-        prev_f = prev_r = None
-        for k in range(self.solver.max_iterations):
-            if k == 0:
-                y_w, q, b = y_pred, q_pred, b_pred
-            else:
-                b = rail.load_vector(point_x, forces[points.point_wheel] * points.shares())
-                y_w = y_pred + D @ (forces - f_pred)
-                q = q_pred + G @ (b - b_pred)
-            new = self.contact.evaluate(zones, y_w, rail.rail_displacement_m(q) + irregularity)
-            residual = new.wheel_force_N - forces
-            if np.max(np.abs(residual)) <= tol and new.layout() == points.layout():
-                # Step 3: both subsystems complete the step under the converged forces.
-                self.vehicle.commit(step, dt, forces)
-                self.track.commit(step, dt, rail.dofs, b)
-                new.point_force_N = forces[new.point_wheel] * new.shares()
-                new.wheel_force_N = forces.copy()
-                self._history = (dt, self.state.wheel_force_N)
-                self.state = new
-                self._relaxation = omega
-                return new, k + 1
-            if prev_f is not None:
-                df = forces - prev_f
-                dr = residual - prev_r
-                ok = (np.abs(df) > 1e-12 * self.force_scale_N) & (dr * df < 0.0)
-                omega = np.where(ok, -df / np.where(ok, dr, -1.0), omega)
-                omega = np.clip(omega, 0.02, 1.0)
-            prev_f, prev_r = forces.copy(), residual.copy()
-            forces = forces + omega * residual
-            if self.contact.kind == "hertz":
-                forces = np.maximum(forces, 0.0)
-            points = new
-            point_x = new.point_x_m
+        c = self.contact
+        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, residual) = iterate_step(
+            zones.bounds, zones.xi, zones.single, x_w, irregularity,
+            rail.sample_local, rail.sample_N, rail.element_x0_m, rail.element_length_m, rail.element_phi,
+            rail.element_local, rail.line_start_m, rail.line_end_m,
+            y_pred, f_pred, D, q_pred, b_pred, G,
+            c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
+            forces, point_x, points.point_wheel, shares,
+            tol, self.solver.max_iterations, NEWTON_SWEEPS)
+        if iterations == OUTSIDE_INTERFACE:
+            raise ValueError(f"step {step}: a contact force lies outside the rail elements of its detection zones")
+        if iterations > 0:
+            # Step 3: both subsystems complete the step under the converged forces.
+            self.vehicle.commit(step, dt, forces)
+            self.track.commit(step, dt, rail.dofs, b)
+            self._history = (dt, self.state.wheel_force_N)
+            self.state = ContactState(forces, new_x, new_force, new_wheel, new_compression)
+            return self.state, int(iterations)
         worst = int(np.argmax(np.abs(residual)))
         raise ConvergenceError(
             f"step {step} (t = {t_next:.6f} s, dt = {dt:.3g} s) did not converge in {self.solver.max_iterations} "

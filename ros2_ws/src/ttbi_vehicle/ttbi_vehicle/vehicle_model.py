@@ -133,10 +133,11 @@ class VehicleModel:
             self._predictor_key = (step, dt)
         return self._predictor
 
-    def _step_state(self, step: int, dt: float, wheel_forces_N: np.ndarray):
+    def _step_displacement(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
+        """u_{n+1} of step n -> n+1 under wheel forces (N, up) at t_{n+1}."""
         rhs = self._predictor_rhs(step, dt).copy()
         rhs[self.wheel_dof] += wheel_forces_N
-        return self.integrator.complete_state(dt, self.integrator.solve_displacement(dt, rhs))
+        return self.integrator.solve_displacement(dt, rhs)
 
     def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
         """Tentative step n -> n+1 from the committed state under wheel forces at t_{n+1} (N,
@@ -147,7 +148,7 @@ class VehicleModel:
         iterates over that; stm.py)."""
         if self.integrator is None:
             return np.zeros(self.n_wheels)
-        return self._step_state(step, dt, np.asarray(wheel_forces_N, dtype=float)).u[self.wheel_dof].copy()
+        return self._step_displacement(step, dt, np.asarray(wheel_forces_N, dtype=float))[self.wheel_dof]
 
     def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray:
         """D[i, j]: wheel-centre displacement of wheel i (m, up) at the end of a step of size dt
@@ -166,7 +167,8 @@ class VehicleModel:
         """Complete step n -> n+1 under the converged wheel forces (N) and keep that state."""
         if self.integrator is None:
             return
-        self.integrator.commit(self._step_state(step, dt, np.asarray(wheel_forces_N, dtype=float)))
+        u_next = self._step_displacement(step, dt, np.asarray(wheel_forces_N, dtype=float))
+        self.integrator.commit(self.integrator.complete_state(dt, u_next))
         self._predictor_key = None
 
     # ------------------------------------------------------------------ outputs

@@ -1,0 +1,104 @@
+"""The STM iteration of one time step on the condensed responses, compiled (paper section 3.1).
+
+stm.py (module doc) derives it: with the subsystems' predicted responses y_p (wheels) and q_p
+(rail interface DOFs) under the predicted forces f_p, and their flexibilities D and G for
+this step size, the responses to any wheel forces f are
+
+    y = y_p + D (f - f_p),     q = q_p + G (B(x) l - b_p),     l = f[wheel] * share
+
+and the iteration is: evaluate the contacts on the rail surface N q + irregularity, stop when
+the forces agree within the tolerance and every wheel keeps its number of contact points,
+else take the Newton step of contact_model.newton_forces. Everything in it is small-array
+arithmetic, run here as one compiled function (numba) so that a step costs a few
+microseconds of iteration instead of a few hundred numpy calls.
+
+The functions it calls are the ones the rest of the code uses: the zone search
+(multipoint.zone_contacts through contact_model.evaluate_zones), the contact laws (hertz.py),
+the point loads and rail displacement of ttbi_bridge.rail_interface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ttbi_bridge.rail_interface import add_point_loads, rail_displacement_into
+
+from .contact_model import evaluate_zones, newton_forces
+
+NOT_CONVERGED = -1
+OUTSIDE_INTERFACE = -2
+
+
+@njit(cache=True)
+def iterate_step(bounds, xi, single, wheel_x, irregularity,
+                 sample_local, sample_N, element_x0, element_length, element_phi, element_local, line_start,
+                 line_end,
+                 y_pred, f_pred, D, q_pred, b_pred, G,
+                 law, radius, hertz_G, linear_k,
+                 forces, point_x, point_wheel, point_share,
+                 tolerance, max_iterations, newton_sweeps):
+    """Converged wheel forces of one step (see the module doc).
+
+    Inputs: the detection zones (bounds, xi, single, wheel_x: contact_model.DetectionZones)
+    and the irregularity at their samples (m); the rail interface tables (RailInterface); the
+    predictions and flexibilities of both subsystems; the contact law (hertz.LAW_*, radius m or
+    -1, G m/N^(2/3), k N/m); the predicted wheel forces (N) and the contact points they act at
+    (x m, wheel index, share of the wheel's force).
+
+    Returns (iterations, forces N, interface loads N, point x m, point force N, point wheel,
+    point compression m, residual N): iterations is the number of evaluations, or
+    NOT_CONVERGED (the residual tells which wheel) or OUTSIDE_INTERFACE.
+    """
+    n_w = wheel_x.size
+    n_i = q_pred.size
+    n_s = irregularity.size
+    cap = n_s + n_w
+    forces = forces.copy()
+    # Wheel compliance C = D + B^T G B (m/N) at the contact points the step starts with.
+    B = np.zeros((n_w, n_i))
+    for w in range(n_w):
+        sel = point_wheel == w
+        if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                           point_x[sel], point_share[sel], -1.0, B[w]):
+            return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, forces)
+    compliance = D + B @ G @ B.T
+    counts = np.bincount(point_wheel, minlength=n_w)
+    surface = np.empty(n_s)
+    out_x, out_c, out_f = np.empty(cap), np.empty(cap), np.empty(cap)
+    out_w = np.empty(cap, dtype=np.int64)
+    b = b_pred
+    residual = np.zeros(n_w)
+    for k in range(max_iterations):
+        if k == 0:
+            y, q = y_pred, q_pred
+        else:
+            b = np.zeros(n_i)
+            if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                               point_x, forces[point_wheel] * point_share, 1.0, b):
+                return (OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x, forces)
+            y = y_pred + D @ (forces - f_pred)
+            q = q_pred + G @ (b - b_pred)
+        rail_displacement_into(sample_local, sample_N, q, surface)
+        surface += irregularity
+        n_p = evaluate_zones(bounds, xi, single, wheel_x, y, surface, radius, law, hertz_G, linear_k,
+                             out_x, out_c, out_f, out_w)
+        new_wheel = out_w[:n_p].copy()
+        new_counts = np.bincount(new_wheel, minlength=n_w)
+        totals = np.zeros(n_w)
+        for j in range(n_p):
+            totals[new_wheel[j]] += out_f[j]
+        residual = totals - forces
+        share = np.empty(n_p)
+        for j in range(n_p):
+            w = new_wheel[j]
+            share[j] = out_f[j] / totals[w] if totals[w] > 0.0 else 1.0 / new_counts[w]
+        if np.max(np.abs(residual)) <= tolerance and np.all(new_counts == counts):
+            return (k + 1, forces, b, out_x[:n_p].copy(), forces[new_wheel] * share, new_wheel,
+                    out_c[:n_p].copy(), residual)
+        forces = newton_forces(out_c[:n_p], new_wheel, forces, compliance, law, hertz_G, linear_k, newton_sweeps)
+        point_x = out_x[:n_p].copy()
+        point_wheel = new_wheel
+        point_share = share
+        counts = new_counts
+    return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, residual)
