@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+from numba import njit
 
 from ttbi_common.constants import GRAVITY_MPS2
 from ttbi_common.newmark import NewmarkIntegrator
@@ -348,7 +349,7 @@ class TrackBridgeModel:
         pos = self._rail_dof_position[dofs]
         if pos.min(initial=0) < 0:
             raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
-        return full[pos[:, None], pos]
+        return _square_block(full, pos)
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""
@@ -370,3 +371,15 @@ class TrackBridgeModel:
         deck = self.dead_interface_forces_N + self._deck_forces(s.u, s.v)
         return {"acc_mps2": acc, "disp_m": disp, "interface_forces_N": deck,
                 "interface_force_total_N": float(deck.sum())}
+
+
+@njit(cache=True)
+def _square_block(matrix, index):
+    """matrix[index][:, index] (the same as numpy's fancy indexing, without its overhead)."""
+    n = index.size
+    out = np.empty((n, n))
+    for i in range(n):
+        row = index[i]
+        for j in range(n):
+            out[i, j] = matrix[row, index[j]]
+    return out

@@ -53,7 +53,9 @@ def wheel_force_message(t_s: float, wheel_ids, wheel_x_m, state):
     sec, nsec, _ = split_ns(t_s)
     carries = state.point_force_N > 0.0
     counts = np.bincount(state.point_wheel[carries], minlength=len(wheel_ids))
-    cuts = np.cumsum(counts)[:-1]
+    edges = [0] + np.cumsum(counts).tolist()
+    x, f = state.point_x_m[carries], state.point_force_N[carries]
+    spans = list(zip(edges[:-1], edges[1:]))          # plain slices: np.split costs ~50 us per call
     return WHEEL_FORCE_TOPIC, cdr.encode_wheel_rail_forces(
         sec, nsec, "track", wheel_ids, wheel_x_m, state.wheel_force_N, counts,
-        np.split(state.point_x_m[carries], cuts), np.split(state.point_force_N[carries], cuts), counts > 0)
+        [x[a:b] for a, b in spans], [f[a:b] for a, b in spans], counts > 0)

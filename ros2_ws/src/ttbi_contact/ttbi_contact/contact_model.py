@@ -17,10 +17,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ttbi_common.scenario import check_keys, get_choice, get_number, get_section
-
-from numba import njit
 
 from .hertz import (LAW_HERTZ, LAW_LINEAR, TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force,
                     law_force, law_stiffness)
@@ -115,18 +114,17 @@ class WheelRailContact:
     # ------------------------------------------------------------------ zones
     def near_rssi(self, wheel_x_m: np.ndarray) -> np.ndarray:
         """True for each wheel whose wide zone overlaps an RSSI."""
-        if self.rssi_extents.size == 0 or self.radius_m is None:
-            return np.zeros(len(wheel_x_m), dtype=bool)
-        a = self.wide_half_width_m
-        x = np.asarray(wheel_x_m)[:, None]
-        return np.any((x + a >= self.rssi_extents[:, 0]) & (x - a <= self.rssi_extents[:, 1]), axis=1)
+        return ~self.zones(wheel_x_m).single if self.radius_m is not None else np.zeros(len(wheel_x_m), dtype=bool)
 
     def zones(self, wheel_x_m: np.ndarray) -> "DetectionZones":
-        """Every wheel's detection zone at positions x_w (m); fixed for one time step."""
-        wheel_x_m = np.asarray(wheel_x_m, dtype=float)
-        near = self.near_rssi(wheel_x_m)
-        offsets = [self._wide if n else self._narrow for n in near]
-        return DetectionZones(wheel_x_m, offsets, ~near, self._narrow.size)
+        """Every wheel's detection zone at positions x_w (m); fixed for one time step: the wide
+        zone where it overlaps an RSSI, the narrow one elsewhere (module doc)."""
+        wheel_x_m = np.ascontiguousarray(wheel_x_m, dtype=float)
+        extents = self.rssi_extents if self.radius_m is not None else np.zeros((0, 2))
+        bounds, xi, single, samples = _zone_tables(wheel_x_m, np.ascontiguousarray(extents[:, 0]),
+                                                   np.ascontiguousarray(extents[:, 1]), self.wide_half_width_m,
+                                                   self._narrow, self._wide)
+        return DetectionZones(wheel_x_m, bounds, xi, single, samples)
 
     # ------------------------------------------------------------------ forces
     @property
@@ -168,7 +166,8 @@ class WheelRailContact:
     def static_wheel_disp(self, zones: "DetectionZones", loads_N, surface_m) -> np.ndarray:
         """Wheel-centre displacement (m) at which each wheel carries its load on the surface."""
         y = np.zeros(self.n_wheels)
-        for i, xi in enumerate(zones.offsets):
+        for i in range(self.n_wheels):
+            xi = zones.xi[zones.bounds[i]:zones.bounds[i + 1]]
             s = surface_m[zones.bounds[i]:zones.bounds[i + 1]]
             load = loads_N[i]
             if self.kind == "prescribed":
@@ -197,19 +196,35 @@ class DetectionZones:
     marks the narrow zones (one contact point).
     """
 
-    def __init__(self, wheel_x_m: np.ndarray, offsets: list, narrow: np.ndarray, narrow_size: int):
+    def __init__(self, wheel_x_m: np.ndarray, bounds: np.ndarray, xi: np.ndarray, single: np.ndarray,
+                 samples: np.ndarray):
         self.wheel_x_m = wheel_x_m
-        self.offsets = offsets
-        self.single = np.ascontiguousarray(narrow, dtype=np.bool_)
-        if self.single.all():
-            # The common case (no wheel near an RSSI): equal zones, built without a Python loop.
-            self.bounds = np.arange(wheel_x_m.size + 1) * narrow_size
-            self.xi = np.tile(offsets[0], wheel_x_m.size) if wheel_x_m.size else np.zeros(0)
-            self.samples = np.repeat(wheel_x_m, narrow_size) + self.xi
-        else:
-            self.bounds = np.cumsum([0] + [len(o) for o in offsets])
-            self.xi = np.concatenate(offsets)
-            self.samples = np.repeat(wheel_x_m, np.diff(self.bounds)) + self.xi
+        self.bounds = bounds
+        self.xi = xi
+        self.single = single
+        self.samples = samples
+
+
+@njit(cache=True)
+def _zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets):
+    """(bounds, xi, single, samples) of :class:`DetectionZones` for wheels at x (m): a wheel
+    whose wide zone (half-width a) overlaps an RSSI [start, end] gets the wide offsets."""
+    n = wheel_x.size
+    single = np.ones(n, dtype=np.bool_)
+    bounds = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for r in range(rssi_start.size):
+            if wheel_x[i] + wide_half_width >= rssi_start[r] and wheel_x[i] - wide_half_width <= rssi_end[r]:
+                single[i] = False
+        bounds[i + 1] = bounds[i] + (narrow_offsets.size if single[i] else wide_offsets.size)
+    xi = np.empty(bounds[n])
+    samples = np.empty(bounds[n])
+    for i in range(n):
+        offsets = narrow_offsets if single[i] else wide_offsets
+        for j in range(offsets.size):
+            xi[bounds[i] + j] = offsets[j]
+            samples[bounds[i] + j] = wheel_x[i] + offsets[j]
+    return bounds, xi, single, samples
 
 
 @njit(cache=True)
