@@ -4,7 +4,8 @@
 #   2. pip install -r requirements.txt (skipped while .venv/.requirements.sha256 matches);
 #      Debian's chromium for the dashboard's browser tests (skipped when installed);
 #   3. rewrite the build-host Python paths in the ROS message wheels' exported CMake files;
-#   4. colcon build --symlink-install in ros2_ws (skipped while nothing under ros2_ws/src changed).
+#   4. colcon build --symlink-install in ros2_ws (skipped while nothing under ros2_ws/src changed);
+#   5. compile the numba kernels into .venv/numba-cache (skipped while no kernel module changed).
 # Quiet on success (one line per stage); on failure says what failed and where the log is.
 # Environment: PYTHON (interpreter for a new venv, default python3), TTBI_FORCE_BUILD=1 (rebuild).
 set -euo pipefail
@@ -148,4 +149,30 @@ else
     fi
     printf '%s\n' "$src_hash" >"$BUILD_STAMP"
     say "colcon build: built $(grep -c '^Finished <<<' "$log" || true) packages ($((SECONDS - start)) s, log $log)"
+fi
+
+# --- 5. numba kernels -----------------------------------------------------------------------------
+# Compile the STM kernels into the cache (NUMBA_CACHE_DIR, default .venv/numba-cache) once, so no
+# node or study case compiles them in its first step (ttbi_contact/warm_kernels.py); again only
+# when a module with a kernel or the numba version changed.
+export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$VENV/numba-cache}"
+kernel_hash="$(
+    cd "$WS/src" && {
+        "$VENV/bin/python" -c "import numba; print(numba.__version__)"
+        echo "$NUMBA_CACHE_DIR"
+        grep -rl --include='*.py' 'njit' . | sort | xargs sha256sum
+    } | sha256sum | cut -d' ' -f1
+)" || fail "hashing the numba kernel modules"
+KERNEL_STAMP="$NUMBA_CACHE_DIR/.ttbi-kernels.sha256"
+if [ -f "$KERNEL_STAMP" ] && [ "$(cat "$KERNEL_STAMP")" = "$kernel_hash" ]; then
+    say "numba kernels: up to date"
+else
+    log="$LOG_DIR/numba-kernels.log"
+    start=$SECONDS
+    mkdir -p "$NUMBA_CACHE_DIR"
+    if ! bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.warm_kernels' _ "$REPO_ROOT" >"$log" 2>&1; then
+        fail "compiling the numba kernels (python -m ttbi_contact.warm_kernels)" "$log"
+    fi
+    printf '%s\n' "$kernel_hash" >"$KERNEL_STAMP"
+    say "numba kernels: compiled ($((SECONDS - start)) s, log $log)"
 fi

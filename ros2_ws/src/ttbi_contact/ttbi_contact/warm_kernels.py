@@ -1,0 +1,58 @@
+"""Compile the numba kernels into their cache once, before anything is timed or waited for.
+
+    python -m ttbi_contact.warm_kernels        (scripts/setup.sh runs it when a kernel changed)
+
+The STM iteration and its helpers are compiled (numba, ``cache=True``) on first use; on a
+fresh machine that takes about half a minute on this 2-core VM. A node of the twin that compiled
+them inside its first service call would miss the coordinator's call timeout, and the first
+case of a study would carry the cost, so setup compiles them here: it runs the code paths that
+use them (static start, coarse steps, then fine steps with wide detection zones over the RSSI
+of the default scenario, the twin's static and step calls of the track-bridge model, the
+figure-6 contact path) with the argument types of the real runs. The cache lives in
+``NUMBA_CACHE_DIR`` (scripts/env.sh: ``.venv/numba-cache``).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+def warm() -> int:
+    """Run the kernels' code paths once; returns the number of steps taken."""
+    from .multipoint import actual_centre_path
+    from .irregularity import RSSI
+    from .simulation import load_simulation
+
+    sim = load_simulation(None)
+    stm = sim.stm
+    stm.static_start()
+    t, step = 0.0, 0
+    wide_steps = 0
+    while wide_steps < 5:
+        x_w = sim.vehicle.wheel_positions_m(t)
+        near = bool(np.any(sim.contact.near_rssi(x_w + 0.02)))
+        dt = sim.solver.fine_step_s if near else sim.solver.coarse_step_s
+        step += 1
+        t += dt
+        stm.step(step, t, dt)
+        wide_steps += near
+        if step > 2000:
+            raise RuntimeError("warm_kernels: no wheel reached the default scenario's RSSI in 2000 steps")
+    sim.track_bridge.sensor_readings(t)
+    rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
+    actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
+    return step
+
+
+def main() -> int:
+    t0 = time.perf_counter()
+    steps = warm()
+    print(f"numba kernels ready ({steps} steps of the default scenario, {time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
