@@ -154,22 +154,27 @@ fi
 # --- 5. numba kernels -----------------------------------------------------------------------------
 # Compile the STM kernels into the cache (NUMBA_CACHE_DIR, default .venv/numba-cache) once, so no
 # node or study case compiles them in its first step (ttbi_contact/warm_kernels.py); again only
-# when a module with a kernel or the numba version changed.
+# when a module with a kernel, numba, numpy or Python changed (after editing a kernel module,
+# run scripts/setup.sh before timing anything, or a caller may still hold the old callee).
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$VENV/numba-cache}"
 kernel_hash="$(
     cd "$WS/src" && {
-        "$VENV/bin/python" -c "import numba; print(numba.__version__)"
+        "$VENV/bin/python" -c "import sys, numba, numpy; print(sys.version, numba.__version__, numpy.__version__)"
         echo "$NUMBA_CACHE_DIR"
         grep -rl --include='*.py' 'njit' . | sort | xargs sha256sum
     } | sha256sum | cut -d' ' -f1
 )" || fail "hashing the numba kernel modules"
 KERNEL_STAMP="$NUMBA_CACHE_DIR/.ttbi-kernels.sha256"
-if [ -f "$KERNEL_STAMP" ] && [ "$(cat "$KERNEL_STAMP")" = "$kernel_hash" ]; then
+if [ -z "${TTBI_FORCE_BUILD:-}" ] && [ -f "$KERNEL_STAMP" ] && [ "$(cat "$KERNEL_STAMP")" = "$kernel_hash" ]; then
     say "numba kernels: up to date"
 else
     log="$LOG_DIR/numba-kernels.log"
     start=$SECONDS
+    # Start from an empty cache: numba checks a cached kernel against its own file only, not
+    # against the kernels of other files compiled into it (stm_iteration calls contact_model's).
+    # Only this project's entries (one folder per package, ttbi_*): the folder may be shared.
     mkdir -p "$NUMBA_CACHE_DIR"
+    rm -rf "$NUMBA_CACHE_DIR"/ttbi_*
     if ! bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.warm_kernels' _ "$REPO_ROOT" >"$log" 2>&1; then
         fail "compiling the numba kernels (python -m ttbi_contact.warm_kernels)" "$log"
     fi

@@ -97,9 +97,10 @@ def shape_functions(xi: np.ndarray, L: np.ndarray | float, phi: np.ndarray | flo
     """:func:`shape_functions_at` for many points: shape xi.shape + (4,), L and phi given per
     point or once for all."""
     xi = np.asarray(xi, dtype=float)
-    flat = np.ascontiguousarray(xi.ravel())
-    L = np.ascontiguousarray(np.broadcast_to(np.asarray(L, dtype=float), xi.shape).ravel())
-    phi = np.ascontiguousarray(np.broadcast_to(np.asarray(phi, dtype=float), xi.shape).ravel())
+    # Fresh, writable, contiguous copies: the kernel is compiled (and cached) for those only.
+    flat = np.array(xi.ravel(), dtype=float)
+    L = np.array(np.broadcast_to(np.asarray(L, dtype=float), xi.shape).ravel(), dtype=float)
+    phi = np.array(np.broadcast_to(np.asarray(phi, dtype=float), xi.shape).ravel(), dtype=float)
     out = np.empty((flat.size, 4))
     _shape_functions_rows(flat, L, phi, out)
     return out.reshape(xi.shape + (4,))

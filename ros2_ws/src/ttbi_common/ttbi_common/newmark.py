@@ -8,9 +8,9 @@ so every step size dt needs one factorisation of the effective stiffness
 
 cached and reused for every step and every STM iteration with that dt.
 
-A tentative step always starts from the last committed state (u_n, v_n, a_n); the STM loop
-may call :meth:`NewmarkIntegrator.tentative_step` many times per step and then
-:meth:`NewmarkIntegrator.commit` once.
+A tentative step always starts from the last committed state (u_n, v_n, a_n)
+(:meth:`NewmarkIntegrator.predictor_rhs`, :meth:`NewmarkIntegrator.solve_displacement`); the
+STM loop takes one per step and then :meth:`NewmarkIntegrator.commit` once.
 """
 
 from __future__ import annotations
@@ -198,11 +198,6 @@ class NewmarkIntegrator:
         v_next, a_next = _newmark_update(s.u, s.v, s.a, np.ascontiguousarray(u_next, dtype=float), self.beta,
                                          self.gamma, dt)
         return NewmarkState(u_next, v_next, a_next)
-
-    def tentative_step(self, dt: float, force_next: np.ndarray) -> NewmarkState:
-        """A full tentative step from the committed state under f_{n+1}; not committed."""
-        u_next = self.solve_displacement(dt, self.predictor_rhs(dt) + force_next)
-        return self.complete_state(dt, u_next)
 
     def commit(self, new_state: NewmarkState) -> None:
         """Make ``new_state`` the committed state that the next step starts from."""

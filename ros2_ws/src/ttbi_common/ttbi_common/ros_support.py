@@ -23,6 +23,8 @@ from .scenario import ScenarioError, load_scenario_file, scenario_hash
 # takes a moment) still gets the first samples. Volatile subscribers match too (no history).
 SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 def create_sensor_publisher(node, msg_type, topic: str):
     """A publisher with SENSOR_QOS for a node of the lockstep loop, without QoS event handlers.
 

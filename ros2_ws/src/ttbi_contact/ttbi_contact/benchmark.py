@@ -60,7 +60,7 @@ def _baseline(src: Path, scenario):
     packages = [str(d) for d in sorted(src.iterdir()) if (d / d.name / "__init__.py").exists()]
     if not packages:
         raise SystemExit(f"--baseline-src {src}: no Python packages (DIR/PKG/PKG/__init__.py) found there")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(packages + [os.environ.get("PYTHONPATH", "")]))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(packages + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     out = subprocess.run([sys.executable, "-c", _BASELINE_RUN.format(scenario=scenario)], env=env, check=True,
                          capture_output=True, text=True).stdout.split()
     return float(out[0]), int(out[1]), float(out[2])

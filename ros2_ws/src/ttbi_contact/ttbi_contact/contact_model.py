@@ -158,11 +158,6 @@ class WheelRailContact:
         return ContactState(np.bincount(point_w, weights=point_f, minlength=n), out_x[:count].copy(), point_f,
                             point_w, out_c[:count].copy())
 
-    def _law(self, compression_m: np.ndarray) -> np.ndarray:
-        if self.kind == "hertz":
-            return hertz_force(compression_m, self.G)
-        return self.linear_k * compression_m      # bilateral spring of the sprung-mass benchmark
-
     def static_wheel_disp(self, zones: "DetectionZones", loads_N, surface_m) -> np.ndarray:
         """Wheel-centre displacement (m) at which each wheel carries its load on the surface."""
         y = np.zeros(self.n_wheels)
@@ -240,8 +235,12 @@ def evaluate_zones(bounds, xi, single, wheel_x, wheel_disp, surface, radius, law
         m = zone_contacts(xi[lo:hi], surface[lo:hi], wheel_disp[i], radius, single[i], 0.0,
                           out_x[count:], out_compression[count:])
         if m == 0:
+            # No contact: one point under the centre with the zone's smallest gap (<= 0), so
+            # that the Newton step sees how far the wheel is from the rail.
+            zone_contacts(xi[lo:hi], surface[lo:hi], wheel_disp[i], radius, True, 0.0,
+                          out_x[count:], out_compression[count:])
             out_x[count] = 0.0
-            out_compression[count] = 0.0
+            out_compression[count] = min(out_compression[count], 0.0)
             m = 1
         for j in range(count, count + m):
             out_x[j] += wheel_x[i]

@@ -170,11 +170,6 @@ class _LockstepProxy:
                                 t_s=pending["t"], publish_sample=pending["sample"] is not None, **pending["fields"])
         return self.link.send(request), pending["sample"]
 
-    def _answer(self, call: PendingCall, sample: SampleLater | None):
-        response = call.response()
-        self.take_sample(response, sample)
-        return response
-
 
 class VehicleProxy(_LockstepProxy):
     """The vehicle node, as a stm.VehicleSubsystem."""

@@ -68,11 +68,16 @@ class RunRecorder:
         Subsystems behind ROS 2 services hand their readings over with a later exchange
         (ros_proxies.SampleLater); without a bag to write they are collected at the end."""
         tb, vehicle = self.sim.track_bridge, self.sim.vehicle
-        if self.bag is None and hasattr(tb, "sensor_readings_later"):
-            self._deferred.append((t, tb.sensor_readings_later(t), vehicle.body_accelerations_later(t)))
-            return
-        r = tb.sensor_readings(t)
-        body = vehicle.body_accelerations_mps2(t)
+        if hasattr(tb, "sensor_readings_later"):
+            # Both requests first: the first result() flushes both proxies' commits.
+            readings, body_later = tb.sensor_readings_later(t), vehicle.body_accelerations_later(t)
+            if self.bag is None:
+                self._deferred.append((t, readings, body_later))
+                return
+            r, body = readings.result(), body_later.result()
+        else:
+            r = tb.sensor_readings(t)
+            body = vehicle.body_accelerations_mps2(t)
         self._append_sample(t, r, body)
         if self.bag is None:
             return

@@ -7,8 +7,8 @@ fresh machine that takes about half a minute on this 2-core VM. A node of the tw
 them inside its first service call would miss the coordinator's call timeout, and the first
 case of a study would carry the cost, so setup compiles them here: it runs the code paths that
 use them (static start, coarse steps, then fine steps with wide detection zones over the RSSI
-of the default scenario, the twin's static and step calls of the track-bridge model, the
-figure-6 contact path) with the argument types of the real runs. The cache lives in
+of the default scenario, the figure-6 contact path) with the argument types of the real runs;
+the twin's nodes call the same functions with the same types. The cache lives in
 ``NUMBA_CACHE_DIR`` (scripts/env.sh: ``.venv/numba-cache``).
 """
 

@@ -72,7 +72,6 @@ class VehicleNode(Node):
         else:
             raise ValueError(f"unknown mode {request.mode}")
 
-
     def _wheel_forces(self, field, name: str) -> np.ndarray:
         forces = as_numpy(field)
         if forces.size != self.model.n_wheels:
