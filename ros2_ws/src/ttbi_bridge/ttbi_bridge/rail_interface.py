@@ -40,10 +40,6 @@ class RailInterface:
         self.line_start_m = line.start_m
         self.line_end_m = line.end_m
 
-    @property
-    def size(self) -> int:
-        return int(self.dofs.size)
-
     def rail_displacement_m(self, q: np.ndarray) -> np.ndarray:
         """Rail displacement (m, up) at the sample positions from the interface DOF values q."""
         out = np.empty(self.sample_N.shape[0])

@@ -100,8 +100,6 @@ class TrackBridgeModel:
         self.sensors = sensors
         self._build()
         self.integrator = NewmarkIntegrator(self.M, self.C, self.K, beta, gamma)
-        self._predictor = None
-        self._predictor_key = None
         line_dofs = self.rail_line.element_dofs.ravel()
         self._rail_dofs = np.unique(line_dofs[line_dofs >= 0])
         self._rail_dof_position = -np.ones(self.n_dof, dtype=int)
@@ -311,7 +309,6 @@ class TrackBridgeModel:
         else:
             u1 = self.integrator.static_solve(self.load_vector(positions_next_m, forces_next_down_N))
             self.integrator.set_quasi_static_state(u, u1, delta_t)
-        self._predictor_key = None
 
     def rail_interface(self, sample_positions_m, force_positions_m) -> RailInterface:
         """The rail DOFs under this step's detection zones and contact points (rail_interface.py)."""
@@ -319,10 +316,7 @@ class TrackBridgeModel:
 
     def _step_displacement(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
         """u_{n+1} of step n -> n+1 from the committed state under nodal loads at t_{n+1}."""
-        if self._predictor_key != (step, dt):
-            self._predictor = self.integrator.predictor_rhs(dt)
-            self._predictor_key = (step, dt)
-        rhs = self._predictor.copy()
+        rhs = self.integrator.predictor_rhs(dt).copy()
         rhs[np.asarray(interface_dofs, dtype=int)] += interface_loads_N
         return self.integrator.solve_displacement(dt, rhs)
 
@@ -355,7 +349,6 @@ class TrackBridgeModel:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""
         u_next = self._step_displacement(step, dt, interface_dofs, interface_loads_N)
         self.integrator.commit(self.integrator.complete_state(dt, u_next))
-        self._predictor_key = None
 
     # ------------------------------------------------------------------ sensors
     def sensor_readings(self, t_s: float | None = None) -> dict:

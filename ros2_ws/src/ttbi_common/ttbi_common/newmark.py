@@ -124,6 +124,7 @@ class NewmarkIntegrator:
         self.n = self.K.shape[0]
         self._solvers: dict[float, object] = {}
         self.state = NewmarkState(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
+        self._predictor = (None, None, None)        # (dt, the state it was computed from, rhs)
 
     # --- factorisations -------------------------------------------------------------------
     def effective_solver(self, dt: float):
@@ -170,10 +171,15 @@ class NewmarkIntegrator:
         K_eff u_{n+1} = f_{n+1} + M (a0 u_n + a2 v_n + a3 a_n) + C (a1 u_n + a4 v_n + a5 a_n),
         with a0 = 1/(beta dt^2), a1 = gamma/(beta dt), a2 = 1/(beta dt), a3 = 1/(2 beta) - 1,
         a4 = gamma/beta - 1, a5 = dt (gamma/(2 beta) - 1)  (Bathe, Finite Element Procedures,
-        Table 9.3). It does not change during the STM iterations of one step.
+        Table 9.3). It does not change within one step: it is computed once per committed
+        state and step size, and the same array is returned until the state changes (callers
+        must not modify it).
         """
         b, g = self.beta, self.gamma
         s = self.state
+        cached_dt, cached_state, cached = self._predictor
+        if cached_dt == dt and cached_state is s:
+            return cached
         a0 = 1.0 / (b * dt * dt)
         a1 = g / (b * dt)
         a2 = 1.0 / (b * dt)
@@ -185,8 +191,10 @@ class NewmarkIntegrator:
             out = np.empty(self.n)
             _csr_pair_predictor(self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
                                 self.C.indptr, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
-            return out
-        return self.M @ (a0 * s.u + a2 * s.v + a3 * s.a) + self.C @ (a1 * s.u + a4 * s.v + a5 * s.a)
+        else:
+            out = self.M @ (a0 * s.u + a2 * s.v + a3 * s.a) + self.C @ (a1 * s.u + a4 * s.v + a5 * s.a)
+        self._predictor = (dt, s, out)
+        return out
 
     def solve_displacement(self, dt: float, rhs_total: np.ndarray) -> np.ndarray:
         """u_{n+1} from the full effective right-hand side (predictor part + f_{n+1})."""

@@ -80,10 +80,6 @@ class ContactState:
         sel = (self.point_wheel == wheel) & (self.point_force_N > 0.0)
         return self.point_x_m[sel], self.point_force_N[sel]
 
-    def layout(self) -> tuple:
-        """Which wheel each point belongs to: equal layouts mean the same number of points."""
-        return tuple(np.bincount(self.point_wheel, minlength=self.wheel_force_N.size))
-
 
 class WheelRailContact:
     """Contact law and detection zones for a set of wheels."""

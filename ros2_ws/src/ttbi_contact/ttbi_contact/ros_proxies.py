@@ -163,6 +163,19 @@ class _LockstepProxy:
             request.commit_t_s = pending["t"]
         return request, sample
 
+    def _predict_async(self, step: int, dt: float, answer_field: str, **fields) -> _Deferred:
+        """Send the MODE_PREDICT request; its result is the response's ``answer_field`` (the
+        sample carried along is taken on the way)."""
+        request, sample = self._predict_request(step, dt, **fields)
+
+        def answer(response):
+            self.take_sample(response, sample)
+            return as_numpy(getattr(response, answer_field))
+        return _Deferred(self.link.send(request), answer)
+
+    def predict(self, step, dt, *forces):
+        return self.predict_async(step, dt, *forces).result()
+
     def send_commit(self):
         """The pending commit as a MODE_COMMIT request on its way: (PendingCall, SampleLater or None)."""
         pending, self.pending = self.pending, None
@@ -207,12 +220,7 @@ class VehicleProxy(_LockstepProxy):
         return self.local.wheel_flexibility_m_per_N(dt)      # a fixed property of the train
 
     def predict_async(self, step, dt, wheel_forces_N):
-        request, sample = self._predict_request(step, dt, wheel_forces_n=float_array(wheel_forces_N))
-        call = self.link.send(request)
-        return _Deferred(call, lambda r: (self.take_sample(r, sample), as_numpy(r.wheel_disp_m))[1])
-
-    def predict(self, step, dt, wheel_forces_N):
-        return self.predict_async(step, dt, wheel_forces_N).result()
+        return self._predict_async(step, dt, "wheel_disp_m", wheel_forces_n=float_array(wheel_forces_N))
 
     def commit(self, step: int, dt: float, wheel_forces_N) -> None:
         self._queue(step, dt, {"wheel_forces_n": float_array(wheel_forces_N)})
@@ -272,13 +280,8 @@ class TrackBridgeProxy(_LockstepProxy):
         return self.local.interface_flexibility(dt, interface_dofs)
 
     def predict_async(self, step, dt, interface_dofs, interface_loads_N):
-        request, sample = self._predict_request(step, dt, interface_dofs=index_array(interface_dofs),
-                                                interface_loads_n=self._floats(interface_loads_N))
-        call = self.link.send(request)
-        return _Deferred(call, lambda r: (self.take_sample(r, sample), as_numpy(r.interface_disp_m))[1])
-
-    def predict(self, step, dt, interface_dofs, interface_loads_N):
-        return self.predict_async(step, dt, interface_dofs, interface_loads_N).result()
+        return self._predict_async(step, dt, "interface_disp_m", interface_dofs=index_array(interface_dofs),
+                                   interface_loads_n=self._floats(interface_loads_N))
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         self._queue(step, dt, {"interface_dofs": index_array(interface_dofs),

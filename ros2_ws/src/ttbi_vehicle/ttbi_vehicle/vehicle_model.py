@@ -64,8 +64,6 @@ class VehicleModel:
             self.wheel_dof = np.zeros(0, dtype=int)
             self.body_dof = np.zeros(0, dtype=int)
         self.integrator = NewmarkIntegrator(M, C, K, beta, gamma) if M is not None else None
-        self._predictor = None
-        self._predictor_key = None
         self._flexibility = {}
 
     # ------------------------------------------------------------------ geometry
@@ -126,16 +124,9 @@ class VehicleModel:
         return forces
 
     # ------------------------------------------------------------------ STM contract
-    def _predictor_rhs(self, step: int, dt: float) -> np.ndarray:
-        """Effective load of step n -> n+1 from the committed state and gravity (cached per step)."""
-        if self._predictor_key != (step, dt):
-            self._predictor = self.integrator.predictor_rhs(dt) + self.gravity
-            self._predictor_key = (step, dt)
-        return self._predictor
-
     def _step_displacement(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
-        """u_{n+1} of step n -> n+1 under wheel forces (N, up) at t_{n+1}."""
-        rhs = self._predictor_rhs(step, dt).copy()
+        """u_{n+1} of step n -> n+1 under gravity and wheel forces (N, up) at t_{n+1}."""
+        rhs = self.integrator.predictor_rhs(dt) + self.gravity
         rhs[self.wheel_dof] += wheel_forces_N
         return self.integrator.solve_displacement(dt, rhs)
 
@@ -154,14 +145,13 @@ class VehicleModel:
         """D[i, j]: wheel-centre displacement of wheel i (m, up) at the end of a step of size dt
         per newton of upward force on wheel j: the wheel rows and columns of K_eff^-1
         (ttbi_common.newmark). A fixed property of the train for a step size."""
-        key = ("flexibility", dt)
-        if key not in self._flexibility:
+        if dt not in self._flexibility:
             if self.integrator is None:
-                self._flexibility[key] = np.zeros((self.n_wheels, self.n_wheels))
+                self._flexibility[dt] = np.zeros((self.n_wheels, self.n_wheels))
             else:
                 inverse = self.integrator.effective_solver(dt).solve(np.eye(self.integrator.n))
-                self._flexibility[key] = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
-        return self._flexibility[key]
+                self._flexibility[dt] = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
+        return self._flexibility[dt]
 
     def commit(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> None:
         """Complete step n -> n+1 under the converged wheel forces (N) and keep that state."""
@@ -169,7 +159,6 @@ class VehicleModel:
             return
         u_next = self._step_displacement(step, dt, np.asarray(wheel_forces_N, dtype=float))
         self.integrator.commit(self.integrator.complete_state(dt, u_next))
-        self._predictor_key = None
 
     # ------------------------------------------------------------------ outputs
     def body_accelerations_mps2(self, t_s: float | None = None) -> np.ndarray:
