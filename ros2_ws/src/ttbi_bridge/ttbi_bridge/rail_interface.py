@@ -31,12 +31,11 @@ class RailInterface:
     def __init__(self, line: BeamLine, sample_positions_m: np.ndarray, force_positions_m: np.ndarray):
         samples = np.ascontiguousarray(sample_positions_m, dtype=float)
         points = np.ascontiguousarray(force_positions_m, dtype=float)
-        (self.dofs, elements, self.element_local, self.sample_local, self.sample_N) = _interface_tables(
-            line.node_x, line.lengths, line.phi, line.element_dofs, samples, points)
-        # The interface's elements: start x (m), length (m), shear parameter, local DOF index (-1: fixed).
-        self.element_x0_m = line.node_x[elements]
-        self.element_length_m = line.lengths[elements]
-        self.element_phi = line.phi[elements]
+        # The interface's DOFs, and its elements: start x (m), length (m), shear parameter, local
+        # DOF indices (-1: fixed); each sample's local DOF indices and shape functions.
+        (self.dofs, self.element_x0_m, self.element_length_m, self.element_phi, self.element_local,
+         self.sample_local, self.sample_N) = _interface_tables(line.node_x, line.lengths, line.phi,
+                                                               line.element_dofs, samples, points)
         self.line_start_m = line.start_m
         self.line_end_m = line.end_m
 
@@ -102,9 +101,9 @@ def _element_of(node_x, x):
 
 @njit(cache=True)
 def _interface_tables(node_x, lengths, phi, element_dofs, samples, points):
-    """The interface of :class:`RailInterface`: its DOFs (sorted global indices), elements,
-    the elements' local DOF indices (-1: fixed), and for every sample the local DOF indices
-    and shape functions (0 off the line or on a fixed DOF)."""
+    """The interface of :class:`RailInterface`: its DOFs (sorted global indices), its elements'
+    start x, length and shear parameter, their local DOF indices (-1: fixed), and for every
+    sample the local DOF indices and shape functions (0 off the line or on a fixed DOF)."""
     n_s = samples.size
     element = np.empty(n_s + points.size, dtype=np.int64)
     for i in range(n_s):
@@ -134,4 +133,4 @@ def _interface_tables(node_x, lengths, phi, element_dofs, samples, points):
             if local[e, m] >= 0:
                 sample_local[i, m] = local[e, m]
                 sample_N[i, m] = N[m]
-    return dofs, elements, local, sample_local, sample_N
+    return dofs, node_x[elements], lengths[elements], phi[elements], local, sample_local, sample_N

@@ -105,6 +105,7 @@ class TrackBridgeModel:
         self._rail_dof_position = -np.ones(self.n_dof, dtype=int)
         self._rail_dof_position[self._rail_dofs] = np.arange(self._rail_dofs.size)
         self._rail_flexibility = {}
+        self._last_interface_flexibility = (None, None)      # ((dt, DOF bytes), block)
         self._dead_load_state()
 
     # ------------------------------------------------------------------ assembly
@@ -316,9 +317,7 @@ class TrackBridgeModel:
 
     def _step_displacement(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
         """u_{n+1} of step n -> n+1 from the committed state under nodal loads at t_{n+1}."""
-        rhs = self.integrator.predictor_rhs(dt).copy()
-        rhs[np.asarray(interface_dofs, dtype=int)] += interface_loads_N
-        return self.integrator.solve_displacement(dt, rhs)
+        return self.integrator.step_displacement(dt, None, interface_dofs, interface_loads_N)
 
     def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
         """Tentative step n -> n+1 under the predicted contact forces, given as consistent nodal
@@ -332,18 +331,24 @@ class TrackBridgeModel:
         """G = K_eff^-1 (step size dt) restricted to ``interface_dofs`` (m/N, rad/N, ...).
 
         A fixed property of the structure for a step size: K_eff^-1 over all rail DOFs is
-        computed once per dt (one banded solve per rail DOF) and sliced for every step."""
-        dofs = np.asarray(interface_dofs, dtype=int)
+        computed once per dt (one banded solve per rail DOF) and sliced for every step; the
+        last slice is kept, since consecutive steps often have the same DOFs (callers must
+        not modify it)."""
+        dofs = np.asarray(interface_dofs, dtype=np.int64)
+        key = (dt, dofs.tobytes())
+        last_key, last_block = self._last_interface_flexibility
+        if key == last_key:
+            return last_block
         full = self._rail_flexibility.get(dt)
         if full is None:
-            unit = np.zeros((self.n_dof, self._rail_dofs.size))
-            unit[self._rail_dofs, np.arange(self._rail_dofs.size)] = 1.0
-            full = self.integrator.effective_solver(dt).solve(unit)[self._rail_dofs]
+            full = self.integrator.effective_solver(dt).inverse_block(self._rail_dofs)
             self._rail_flexibility[dt] = full
         pos = self._rail_dof_position[dofs]
         if pos.min(initial=0) < 0:
             raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
-        return _square_block(full, pos)
+        block = _square_block(full, pos)
+        self._last_interface_flexibility = (key, block)
+        return block
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""

@@ -9,7 +9,7 @@ so every step size dt needs one factorisation of the effective stiffness
 cached and reused for every step and every STM iteration with that dt.
 
 A tentative step always starts from the last committed state (u_n, v_n, a_n)
-(:meth:`NewmarkIntegrator.predictor_rhs`, :meth:`NewmarkIntegrator.solve_displacement`); the
+(:meth:`NewmarkIntegrator.predictor_rhs`, :meth:`NewmarkIntegrator.step_displacement`); the
 STM loop takes one per step and then :meth:`NewmarkIntegrator.commit` once.
 """
 
@@ -53,11 +53,20 @@ class NewmarkState:
         return NewmarkState(self.u.copy(), self.v.copy(), self.a.copy())
 
 
+_NO_LOAD = np.zeros(0)                      # "no constant load" / "no values" for solve_loaded
+_NO_DOFS = np.zeros(0, dtype=np.int64)
+_NO_LOAD_KERNEL = np.zeros(0)               # the same, as a constant inside the kernels
+
+
 class _BandedCholesky:
-    """Cholesky factor of a symmetric positive definite banded matrix (LAPACK dpbtrf/dpbtrs).
+    """Cholesky factor K = U^T U of a symmetric positive definite banded matrix.
 
     The track-bridge matrices are ordered along the track, so they are narrow-banded; a
     banded factorisation is both the cheapest and the most predictable solver for them.
+    LAPACK (dpbtrf) computes the factor and proves positive definiteness; a single right-hand
+    side (every time step) is solved by the compiled substitutions of :func:`_banded_solve`,
+    about twice as fast as LAPACK's dpbtrs for this bandwidth (BENCHMARKS.md), several
+    right-hand sides at once by dpbtrs.
     """
 
     def __init__(self, matrix: sp.spmatrix):
@@ -77,12 +86,70 @@ class _BandedCholesky:
                 f"effective stiffness matrix is not positive definite (LAPACK dpbtrf info={info}): "
                 "a degree of freedom is unrestrained; check the supports")
         self._factor = factor
+        # The same factor as rows for the substitutions, U[i, j] = factor[bw + i - j, j]:
+        # forward_rows[i, bw - m] = U[i - m, i] (the column of U above row i: L = U^T's row i),
+        # backward_rows[n-1-j, bw - m] = U[j, j + m] (row j of U, in reversed order), m = 1..bw.
+        bw = bandwidth
+        forward_rows = np.zeros((n, bw))
+        backward_rows = np.zeros((n, bw))
+        for m in range(1, bw + 1):
+            forward_rows[m:, bw - m] = factor[bw - m, m:]
+            backward_rows[n - 1 - np.arange(n - m), bw - m] = factor[bw - m, m:]
+        self._forward_rows = forward_rows
+        self._backward_rows = backward_rows
+        self._inverse_diagonal = 1.0 / factor[bw]
+        self._inverse_diagonal_reversed = np.ascontiguousarray(self._inverse_diagonal[::-1])
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
+        rhs = np.asarray(rhs, dtype=float)
+        if rhs.ndim == 1:
+            return self.solve_loaded(np.ascontiguousarray(rhs), _NO_LOAD, _NO_DOFS, _NO_LOAD)
         x, info = scipy.linalg.lapack.dpbtrs(self._factor, rhs, lower=0)
         if info != 0:
             raise np.linalg.LinAlgError(f"banded solve failed (LAPACK dpbtrs info={info})")
         return x
+
+    def inverse_block(self, dofs: np.ndarray) -> np.ndarray:
+        """K^-1 restricted to the rows and columns ``dofs``: one compiled solve per DOF."""
+        return _banded_inverse_block(self._forward_rows, self._backward_rows, self._inverse_diagonal,
+                                     self._inverse_diagonal_reversed, np.asarray(dofs, dtype=np.int64))
+
+    def solve_loaded(self, base: np.ndarray, constant: np.ndarray, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """x = K^-1 (base + constant + E values), E putting values[i] on DOF dofs[i] (an empty
+        ``constant`` adds nothing); contiguous float arrays and an int64 ``dofs``."""
+        return _banded_solve(self._forward_rows, self._backward_rows, self._inverse_diagonal,
+                             self._inverse_diagonal_reversed, base, constant, dofs, values)
+
+
+@njit(cache=True, fastmath=True)
+def _forward_substitution(rows, inverse_diagonal, work):
+    """In place on work[bw:]: x_i = (b_i - sum_k rows[i, k] x_{i-bw+k}) / d_i, i = 0 .. n-1,
+    with work[:bw] = 0 (so rows may reach before the first unknown)."""
+    n, bw = rows.shape
+    for i in range(n):
+        acc = work[bw + i]
+        for k in range(bw):
+            acc -= rows[i, k] * work[i + k]
+        work[bw + i] = acc * inverse_diagonal[i]
+
+
+@njit(cache=True)
+def _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, base, constant, dofs,
+                  values):
+    """x = K^-1 rhs, rhs = base + constant + E values (see solve_loaded), with K = U^T U:
+    U^T y = rhs (forward substitution), then U x = y, run as a forward substitution over the
+    reversed unknowns (ascending loops vectorise; this is what makes it faster than dpbtrs)."""
+    n, bw = forward_rows.shape
+    work = np.zeros(n + bw)
+    work[bw:] = base
+    if constant.size:
+        work[bw:] += constant
+    for i in range(dofs.size):
+        work[bw + dofs[i]] += values[i]
+    _forward_substitution(forward_rows, inverse_diagonal, work)
+    work[bw:] = work[bw:][::-1].copy()
+    _forward_substitution(backward_rows, inverse_diagonal_reversed, work)
+    return work[bw:][::-1].copy()
 
 
 class _DenseInverse:
@@ -99,6 +166,10 @@ class _DenseInverse:
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         return self._inverse @ rhs
+
+    def solve_loaded(self, base: np.ndarray, constant: np.ndarray, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """x = K^-1 (base + constant + E values), as _BandedCholesky.solve_loaded."""
+        return _dense_solve_loaded(self._inverse, base, constant, dofs, values)
 
 
 class NewmarkIntegrator:
@@ -186,19 +257,25 @@ class NewmarkIntegrator:
         a3 = 1.0 / (2.0 * b) - 1.0
         a4 = g / b - 1.0
         a5 = dt * (g / (2.0 * b) - 1.0)
+        out = np.empty(self.n)
         if self.sparse:
-            # The same sum in one compiled pass over both sparse matrices (no temporaries).
-            out = np.empty(self.n)
+            # The same sum in one compiled pass over both sparse matrices.
             _csr_pair_predictor(self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
                                 self.C.indptr, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
         else:
-            out = self.M @ (a0 * s.u + a2 * s.v + a3 * s.a) + self.C @ (a1 * s.u + a4 * s.v + a5 * s.a)
+            _dense_pair_predictor(self.M, self.C, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
         self._predictor = (dt, s, out)
         return out
 
-    def solve_displacement(self, dt: float, rhs_total: np.ndarray) -> np.ndarray:
-        """u_{n+1} from the full effective right-hand side (predictor part + f_{n+1})."""
-        return self.effective_solver(dt).solve(rhs_total)
+    def step_displacement(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray,
+                          loads: np.ndarray) -> np.ndarray:
+        """u_{n+1} of a step of size dt from the committed state under the load vector
+        f_{n+1} = constant_load (length n, or None) + ``loads`` on DOFs ``dofs``:
+        K_eff u_{n+1} = f_{n+1} + predictor_rhs(dt). The state is not changed."""
+        constant = _NO_LOAD if constant_load is None else constant_load
+        return self.effective_solver(dt).solve_loaded(self.predictor_rhs(dt), constant,
+                                                      np.asarray(dofs, dtype=np.int64),
+                                                      np.ascontiguousarray(loads, dtype=float))
 
     def complete_state(self, dt: float, u_next: np.ndarray) -> NewmarkState:
         """Velocity and acceleration at n+1 from u_{n+1} (Newmark's update formulas)."""
@@ -216,15 +293,57 @@ class NewmarkIntegrator:
 def _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a,
                         m_u, m_v, m_a, c_u, c_v, c_a, out):
     """out = M (m_u u + m_v v + m_a a) + C (c_u u + c_v v + c_a a) for CSR matrices M, C."""
-    for i in range(out.size):
+    n = out.size
+    w_m = np.empty(n)
+    w_c = np.empty(n)
+    for j in range(n):
+        w_m[j] = m_u * u[j] + m_v * v[j] + m_a * a[j]
+        w_c[j] = c_u * u[j] + c_v * v[j] + c_a * a[j]
+    for i in range(n):
         total = 0.0
         for k in range(m_indptr[i], m_indptr[i + 1]):
-            j = m_indices[k]
-            total += m_data[k] * (m_u * u[j] + m_v * v[j] + m_a * a[j])
+            total += m_data[k] * w_m[m_indices[k]]
         for k in range(c_indptr[i], c_indptr[i + 1]):
-            j = c_indices[k]
-            total += c_data[k] * (c_u * u[j] + c_v * v[j] + c_a * a[j])
+            total += c_data[k] * w_c[c_indices[k]]
         out[i] = total
+
+
+@njit(cache=True)
+def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, dofs):
+    """out[:, j] = (K^-1 e_dofs[j])[dofs]: the block of K^-1 on ``dofs``, column by column."""
+    n = forward_rows.shape[0]
+    out = np.empty((dofs.size, dofs.size))
+    unit = np.zeros(1)
+    for j in range(dofs.size):
+        column = _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
+                               np.zeros(n), _NO_LOAD_KERNEL, dofs[j:j + 1], unit + 1.0)
+        for i in range(dofs.size):
+            out[i, j] = column[dofs[i]]
+    return out
+
+
+@njit(cache=True)
+def _dense_pair_predictor(M, C, u, v, a, m_u, m_v, m_a, c_u, c_v, c_a, out):
+    """out = M (m_u u + m_v v + m_a a) + C (c_u u + c_v v + c_a a) for dense M, C."""
+    n = out.size
+    w_m = m_u * u + m_v * v + m_a * a
+    w_c = c_u * u + c_v * v + c_a * a
+    for i in range(n):
+        total = 0.0
+        for j in range(n):
+            total += M[i, j] * w_m[j] + C[i, j] * w_c[j]
+        out[i] = total
+
+
+@njit(cache=True)
+def _dense_solve_loaded(inverse, base, constant, dofs, values):
+    """x = K^-1 (base + constant + E values) with the dense inverse K^-1 (see solve_loaded)."""
+    rhs = base.copy()
+    if constant.size:
+        rhs += constant
+    for i in range(dofs.size):
+        rhs[dofs[i]] += values[i]
+    return inverse @ rhs
 
 
 @njit(cache=True)

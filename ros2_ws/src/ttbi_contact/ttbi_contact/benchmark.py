@@ -78,7 +78,7 @@ def _reference_loop_s() -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("scenario", nargs="?", default=None)
-    parser.add_argument("--repeat", type=int, default=3, help="runs per variant; the median is shown")
+    parser.add_argument("--repeat", type=int, default=3, help="runs per variant; the median and the fastest are shown")
     parser.add_argument("--profile", action="store_true", help="profile one run (physics only)")
     parser.add_argument("--baseline-src", type=Path, default=None,
                         help="ros2_ws/src of another version of the code to time in the same run")
@@ -93,9 +93,10 @@ def main(argv=None) -> int:
             wall, summary = _one(args.scenario, with_output)
             walls.append(wall)
         wall = statistics.median(walls)
+        fastest = min(walls)
         steps = summary["steps"]
         print(f"{'with bag + summary' if with_output else 'physics only      '}: wall {wall:6.2f} s "
-              f"(runs: {', '.join(f'{w:.2f}' for w in walls)}), simulated {summary['simulated_time_s']:.3f} s, "
+              f"(runs: {', '.join(f'{w:.2f}' for w in walls)}; fastest {fastest:.2f} s), simulated {summary['simulated_time_s']:.3f} s, "
               f"steps {steps} ({summary['fine_steps']} fine), mean iterations {summary['mean_iterations']:.2f}, "
               f"{steps / wall:7.0f} steps/s, real-time factor {summary['simulated_time_s'] / wall:.2f}")
     if args.baseline_src is not None:
@@ -105,9 +106,11 @@ def main(argv=None) -> int:
             mine.append(_one(args.scenario, False)[0])
         wall_b = statistics.median(t[0] for t in theirs)
         wall = statistics.median(mine)
+        fastest_b, fastest = min(t[0] for t in theirs), min(mine)
         print(f"baseline {args.baseline_src}: wall {wall_b:6.2f} s (runs: {', '.join(f'{t[0]:.2f}' for t in theirs)}), "
               f"steps {theirs[0][1]}, mean iterations {theirs[0][2]:.2f}; this code, interleaved: wall {wall:6.2f} s "
-              f"(runs: {', '.join(f'{w:.2f}' for w in mine)}); speed-up {wall_b / wall:.2f}x")
+              f"(runs: {', '.join(f'{w:.2f}' for w in mine)}); speed-up {wall_b / wall:.2f}x on the medians, "
+              f"{fastest_b / fastest:.2f}x on the fastest runs ({fastest_b:.2f} s against {fastest:.2f} s)")
     if args.profile:
         sim = load_simulation(args.scenario)
         prof = cProfile.Profile()

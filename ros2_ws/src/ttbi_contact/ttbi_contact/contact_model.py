@@ -62,9 +62,12 @@ class ContactState:
     point_force_N: np.ndarray        # force of every contact point (N)
     point_wheel: np.ndarray          # index of the wheel each point belongs to
     point_compression_m: np.ndarray | None = None   # spring compression at every point (m; <= 0: gap)
+    point_share: np.ndarray | None = None           # each point's share of its wheel's force, if known
 
     def shares(self) -> np.ndarray:
         """Each point's share of its wheel's force (equal shares on a wheel without force)."""
+        if self.point_share is not None:
+            return self.point_share
         n = self.wheel_force_N.size
         totals = np.bincount(self.point_wheel, weights=self.point_force_N, minlength=n)
         counts = np.bincount(self.point_wheel, minlength=n)
@@ -273,10 +276,41 @@ def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz
             stiffness[w] += law_stiffness(delta, law, hertz_G, linear_k)
         for i in range(n):
             jacobian[i, :] += stiffness[i] * compliance[i, :]
-        f = f + np.linalg.solve(jacobian, residual)
+        f = f + solve_small(jacobian, residual)
         if law == LAW_HERTZ:
             f = np.maximum(f, 0.0)
     return f
+
+
+@njit(cache=True)
+def solve_small(matrix, rhs):
+    """x = matrix^-1 rhs for a small dense matrix (one row per wheel) by Gaussian elimination
+    with partial pivoting; ``matrix`` and ``rhs`` are overwritten. For a dozen unknowns this is
+    several times faster than a LAPACK call through np.linalg.solve."""
+    n = rhs.size
+    for col in range(n):
+        pivot = col
+        for r in range(col + 1, n):
+            if abs(matrix[r, col]) > abs(matrix[pivot, col]):
+                pivot = r
+        if pivot != col:
+            for c in range(col, n):
+                matrix[col, c], matrix[pivot, c] = matrix[pivot, c], matrix[col, c]
+            rhs[col], rhs[pivot] = rhs[pivot], rhs[col]
+        inverse_pivot = 1.0 / matrix[col, col]
+        for r in range(col + 1, n):
+            factor = matrix[r, col] * inverse_pivot
+            if factor != 0.0:
+                for c in range(col + 1, n):
+                    matrix[r, c] -= factor * matrix[col, c]
+                rhs[r] -= factor * rhs[col]
+    x = np.empty(n)
+    for r in range(n - 1, -1, -1):
+        total = rhs[r]
+        for c in range(r + 1, n):
+            total -= matrix[r, c] * x[c]
+        x[r] = total / matrix[r, r]
+    return x
 
 
 def build_contact(scenario: dict, vehicle, rssi: list) -> WheelRailContact:

@@ -74,6 +74,7 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+from numba import njit
 
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number
 
@@ -170,6 +171,17 @@ def band_variance_m2(name: str, wavelength_range_m=None) -> float:
 # Local defect
 # ---------------------------------------------------------------------------------------------
 
+@njit(cache=True)
+def add_cosine_rssi(x, start_m, length_m, amplitude_m, out):
+    """out[i] += sum over the RSSI d of (A_d/2)(1 - cos(2 pi (x_i - s_d)/l_d)) for
+    s_d <= x_i <= s_d + l_d (s_d = x0_d - l_d/2: the defect's start; paper 2.4, Fig. 3)."""
+    for i in range(x.size):
+        for d in range(start_m.size):
+            s = x[i] - start_m[d]
+            if 0.0 <= s <= length_m[d]:
+                out[i] += 0.5 * amplitude_m[d] * (1.0 - np.cos(2.0 * np.pi * s / length_m[d]))
+
+
 def _out(values: np.ndarray):
     return float(values) if values.ndim == 0 else values
 
@@ -205,10 +217,10 @@ class RSSI:
     def height_m(self, x):
         """r(x) = (A/2)(1 - cos(2 pi (x - x0 + l/2)/l)) inside |x - x0| <= l/2, else 0."""
         x = np.asarray(x, dtype=float)
-        s = x - self.start_m
-        inside = (s >= 0.0) & (s <= self.length_m)
-        r = 0.5 * self.amplitude_m * (1.0 - np.cos(2.0 * np.pi * s / self.length_m))
-        return _out(np.where(inside, r, 0.0))
+        r = np.zeros(x.size)
+        add_cosine_rssi(np.ascontiguousarray(x.ravel()), np.array([self.start_m]), np.array([self.length_m]),
+                        np.array([self.amplitude_m]), r)
+        return _out(r.reshape(x.shape))
 
     def slope(self, x):
         """dr/dx (dimensionless), 0 outside the defect and at both of its ends."""
@@ -360,13 +372,18 @@ class RailProfile:
         if random is not None and not isinstance(random, RandomProfile):
             raise TypeError(f"RailProfile.random must be a RandomProfile or None, got {type(random).__name__}")
         self.random = random
+        self._rssi_start_m = np.array([d.start_m for d in self.rssi], dtype=float)
+        self._rssi_length_m = np.array([d.length_m for d in self.rssi], dtype=float)
+        self._rssi_amplitude_m = np.array([d.amplitude_m for d in self.rssi], dtype=float)
 
     def height_m(self, x):
         """r(x) in m (bulge > 0), vectorised over x (m)."""
         x = np.asarray(x, dtype=float)
-        r = np.zeros_like(x) if self.random is None else np.asarray(self.random.height_m(x), dtype=float)
-        for d in self.rssi:
-            r = r + d.height_m(x)
+        r = np.zeros(x.shape) if self.random is None else np.array(self.random.height_m(x), dtype=float)
+        if self.rssi:
+            # r is a fresh contiguous array, so r.reshape(-1) is a view of it.
+            add_cosine_rssi(x.reshape(-1), self._rssi_start_m, self._rssi_length_m, self._rssi_amplitude_m,
+                            r.reshape(-1))
         for w in self.sinusoids:
             r = r + w.height_m(x)
         return _out(np.asarray(r))

@@ -24,7 +24,7 @@ from pathlib import Path
 from ttbi_common.scenario import ScenarioError
 
 from .run_output import RunRecorder, write_histories, write_summary
-from .simulation import Simulation, bundled_scenarios, fine_step_needed, load_simulation
+from .simulation import Simulation, bundled_scenarios, fine_coarse_steps, load_simulation
 from .stm import ConvergenceError
 
 
@@ -67,12 +67,13 @@ def run_simulation(sim: Simulation, output_dir: Path | None = None, *, progress:
         n_fine = int(round(coarse / sim.solver.fine_step_s))
         n_coarse = int(round(sim.run.duration_s / coarse + 0.5 - 1e-9))   # ceil, robust to rounding
         per_sample = int(round(sim.sample_period_s / coarse))
+        fine = fine_coarse_steps(sim, n_coarse)
         step = 0
         total_iterations = 0
         last_report = wall0
         for c in range(n_coarse):
             t0 = c * coarse
-            sub = n_fine if fine_step_needed(sim, t0, t0 + coarse) else 1
+            sub = n_fine if fine[c] else 1
             dt = coarse / sub
             for s in range(sub):
                 step += 1

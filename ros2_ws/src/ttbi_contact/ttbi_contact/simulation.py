@@ -146,13 +146,20 @@ def load_simulation(name_or_path: str | None) -> Simulation:
     return build_simulation(load_scenario_file(resolve_scenario(name_or_path)))
 
 
-def fine_step_needed(sim: Simulation, t0: float, t1: float) -> bool:
-    """Whether any wheel is inside an RSSI's fine-step window during [t0, t1] (paper 3.1)."""
+def fine_coarse_steps(sim: Simulation, n_coarse: int) -> np.ndarray:
+    """For each coarse step c (t from c dt_c to (c + 1) dt_c), whether any wheel is inside an
+    RSSI's fine-step window during it, so that it is split into fine steps (paper 3.1).
+
+    All wheels move at the vehicle's speed, so their positions at the coarse-step boundaries
+    are x_w(0) + v t; the whole schedule is one array operation before the run.
+    """
     rssi = sim.contact.rssi_extents
-    if rssi.size == 0:
-        return False
-    a = sim.vehicle.wheel_positions_m(t0)
-    b = sim.vehicle.wheel_positions_m(t1)
+    if rssi.size == 0 or n_coarse <= 0:
+        return np.zeros(max(n_coarse, 0), dtype=bool)
+    boundaries_s = sim.solver.coarse_step_s * np.arange(n_coarse + 1)
+    x = sim.vehicle.wheel_positions_m(0.0)[None, :] + sim.vehicle.speed_mps * boundaries_s[:, None]
     lo = rssi[:, 0] - sim.solver.fine_window_before_m - sim.contact.wide_half_width_m
     hi = rssi[:, 1] + sim.solver.fine_window_after_m
-    return bool(np.any((b[:, None] >= lo) & (a[:, None] <= hi)))
+    # Wheel positions grow with t: a wheel is in a window during [t0, t1] if x(t1) >= lo and x(t0) <= hi.
+    start, end = x[:-1, :, None], x[1:, :, None]
+    return np.any((end >= lo) & (start <= hi), axis=(1, 2))

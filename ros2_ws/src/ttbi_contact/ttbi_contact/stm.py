@@ -235,10 +235,9 @@ class StaggeredTimeMarching:
         irregularity = self.profile.height_m(samples)
         tol = self.solver.tolerance * self.force_scale_N
         forces = self._predicted_forces(dt)
-        # Contact points of the previous step, carried along with their wheels.
-        shift = x_w - self.vehicle.wheel_positions_m(t_next - dt)
+        # Contact points of the previous step, carried along with their wheels (one speed).
         points = self.state
-        point_x = points.point_x_m + shift[points.point_wheel]
+        point_x = points.point_x_m + self.vehicle.speed_mps * dt
         shares = points.shares()
         load = forces[points.point_wheel] * shares
         # Step 2 for the predicted forces, then the same responses for any forces as affine maps.
@@ -249,7 +248,7 @@ class StaggeredTimeMarching:
         D = self.vehicle.wheel_flexibility_m_per_N(dt)
         G = self.track.interface_flexibility(dt, rail.dofs)
         c = self.contact
-        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, residual) = iterate_step(
+        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, new_share, residual) = iterate_step(
             zones.bounds, zones.xi, zones.single, x_w, irregularity,
             rail.sample_local, rail.sample_N, rail.element_x0_m, rail.element_length_m, rail.element_phi,
             rail.element_local, rail.line_start_m, rail.line_end_m,
@@ -264,7 +263,7 @@ class StaggeredTimeMarching:
             self.vehicle.commit(step, dt, forces)
             self.track.commit(step, dt, rail.dofs, b)
             self._history = (dt, self.state.wheel_force_N)
-            self.state = ContactState(forces, new_x, new_force, new_wheel, new_compression)
+            self.state = ContactState(forces, new_x, new_force, new_wheel, new_compression, new_share)
             return self.state, int(iterations)
         worst = int(np.argmax(np.abs(residual)))
         raise ConvergenceError(

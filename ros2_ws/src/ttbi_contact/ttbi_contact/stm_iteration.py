@@ -47,7 +47,7 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
     (x m, wheel index, share of the wheel's force).
 
     Returns (iterations, forces N, interface loads N, point x m, point force N, point wheel,
-    point compression m, residual N): iterations is the number of evaluations, or
+    point compression m, point share of its wheel's force, residual N): iterations is the number of evaluations, or
     NOT_CONVERGED (the residual tells which wheel) or OUTSIDE_INTERFACE.
     """
     n_w = wheel_x.size
@@ -61,7 +61,7 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
         sel = point_wheel == w
         if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
                            point_x[sel], point_share[sel], -1.0, B[w]):
-            return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, forces)
+            return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share, forces)
     compliance = D + B @ G @ B.T
     counts = np.bincount(point_wheel, minlength=n_w)
     surface = np.empty(n_s)
@@ -76,7 +76,7 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
             b = np.zeros(n_i)
             if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
                                point_x, forces[point_wheel] * point_share, 1.0, b):
-                return (OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x, forces)
+                return (OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x, point_share, forces)
             y = y_pred + D @ (forces - f_pred)
             q = q_pred + G @ (b - b_pred)
         rail_displacement_into(sample_local, sample_N, q, surface)
@@ -95,10 +95,11 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
             share[j] = out_f[j] / totals[w] if totals[w] > 0.0 else 1.0 / new_counts[w]
         if np.max(np.abs(residual)) <= tolerance and np.all(new_counts == counts):
             return (k + 1, forces, b, out_x[:n_p].copy(), forces[new_wheel] * share, new_wheel,
-                    out_c[:n_p].copy(), residual)
+                    out_c[:n_p].copy(), share, residual)
         forces = newton_forces(out_c[:n_p], new_wheel, forces, compliance, law, hertz_G, linear_k, newton_sweeps)
         point_x = out_x[:n_p].copy()
         point_wheel = new_wheel
         point_share = share
         counts = new_counts
-    return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, residual)
+    return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, point_share, residual)
+

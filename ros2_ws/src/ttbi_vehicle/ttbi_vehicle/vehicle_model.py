@@ -126,9 +126,7 @@ class VehicleModel:
     # ------------------------------------------------------------------ STM contract
     def _step_displacement(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
         """u_{n+1} of step n -> n+1 under gravity and wheel forces (N, up) at t_{n+1}."""
-        rhs = self.integrator.predictor_rhs(dt) + self.gravity
-        rhs[self.wheel_dof] += wheel_forces_N
-        return self.integrator.solve_displacement(dt, rhs)
+        return self.integrator.step_displacement(dt, self.gravity, self.wheel_dof, wheel_forces_N)
 
     def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
         """Tentative step n -> n+1 from the committed state under wheel forces at t_{n+1} (N,
