@@ -334,6 +334,37 @@ def test_write_serialized_round_trip(tmp_path: Path):
     assert (m.clock.sec, m.clock.nanosec) == (5, 6)
 
 
+def test_write_serialized_many_equals_single_writes(tmp_path: Path):
+    """One sample's messages written at once give the records of one write each."""
+    def clock(sec, nsec):
+        return bytes([0, 1, 0, 0]) + sec.to_bytes(4, "little") + nsec.to_bytes(4, "little")
+
+    for name, many in (("single", False), ("many", True)):
+        with Rosbag2Writer(tmp_path / name) as writer:
+            writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+            writer.add_topic("/clock2", "rosgraph_msgs/msg/Clock")
+            for k in range(3):
+                batch = [("/clock", clock(k, 1)), ("/clock2", clock(k, 2)), ("/clock", clock(k, 3))]
+                if many:
+                    writer.write_serialized_many(batch, 1_000 * k)
+                else:
+                    for topic, data in batch:
+                        writer.write_serialized(topic, data, 1_000 * k)
+            if many:
+                with pytest.raises(bagmod.BagError, match="add_topic"):
+                    writer.write_serialized_many([("/nosuch", clock(0, 0))], 5_000)
+    read = {}
+    for name in ("single", "many"):
+        with open(next((tmp_path / name).glob("*.mcap")), "rb") as f:
+            read[name] = [(ch.topic, m.log_time, m.publish_time, m.sequence, m.data)
+                          for _, ch, m in make_reader(f).iter_messages(log_time_order=False)]
+        info = yaml.safe_load((tmp_path / name / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        assert info["message_count"] == 9
+        assert info["duration"]["nanoseconds"] == 2_000
+    assert len(read["many"]) == 9
+    assert read["many"] == read["single"]
+
+
 def test_errors_are_clear(tmp_path: Path):
     with pytest.raises(MessageDefinitionNotFoundError, match="nosuch_msgs/msg/Thing"):
         find_message_definition("nosuch_msgs/msg/Thing")

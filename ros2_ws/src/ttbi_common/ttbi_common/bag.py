@@ -33,7 +33,7 @@ import math
 import os
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Callable
 
@@ -573,6 +573,28 @@ class Rosbag2Writer:
         self._message_count += 1
         self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
         self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
+
+    def write_serialized_many(self, messages: Sequence[tuple[str, bytes]], log_time_ns: int) -> None:
+        """Write several already CDR-encoded messages (topic, bytes) that share one timestamp
+        (log and publish time), e.g. all sensors of one sample: the same records as one
+        :meth:`write_serialized` per message, with the checks made once."""
+        self._check_open()
+        if self._metadata_stale:
+            self._write_metadata()
+        log_time = _time_ns(log_time_ns, "log_time_ns")
+        topics = self._topics
+        add = self._mcap.add_message
+        for topic, cdr_bytes in messages:
+            info = topics.get(topic)
+            if info is None:
+                info = self._topic(topic)            # raises the unknown-topic error
+            add(channel_id=info.channel_id, log_time=log_time, data=bytes(cdr_bytes), publish_time=log_time,
+                sequence=info.count)
+            info.count += 1
+        if messages:
+            self._message_count += len(messages)
+            self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
+            self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
 
     def _topic(self, topic: str) -> _Topic:
         self._check_open()

@@ -48,14 +48,18 @@ def wheel_force_message(t_s: float, wheel_ids, wheel_x_m, state):
     """(topic, bytes) of the wheel-rail forces of all wheels at one committed step.
 
     ``state`` is a ttbi_contact ContactState (any object with wheel_force_N, point_x_m,
-    point_force_N and point_wheel, points sorted by wheel).
+    point_force_N and point_wheel); the points that carry force are listed under their wheel.
     """
     sec, nsec, _ = split_ns(t_s)
-    carries = state.point_force_N > 0.0
-    counts = np.bincount(state.point_wheel[carries], minlength=len(wheel_ids))
-    edges = [0] + np.cumsum(counts).tolist()
-    x, f = state.point_x_m[carries], state.point_force_N[carries]
-    spans = list(zip(edges[:-1], edges[1:]))          # plain slices: np.split costs ~50 us per call
+    n = len(wheel_ids)
+    # A dozen wheels with one or two points each: plain lists are faster than numpy slices here.
+    point_x = [[] for _ in range(n)]
+    point_f = [[] for _ in range(n)]
+    for w, x, f in zip(state.point_wheel.tolist(), state.point_x_m.tolist(), state.point_force_N.tolist()):
+        if f > 0.0:
+            point_x[w].append(x)
+            point_f[w].append(f)
+    counts = [len(points) for points in point_x]
     return WHEEL_FORCE_TOPIC, cdr.encode_wheel_rail_forces(
-        sec, nsec, "track", wheel_ids, wheel_x_m, state.wheel_force_N, counts,
-        [x[a:b] for a, b in spans], [f[a:b] for a, b in spans], counts > 0)
+        sec, nsec, "track", wheel_ids, wheel_x_m, state.wheel_force_N, counts, point_x, point_f,
+        [c > 0 for c in counts])

@@ -88,8 +88,7 @@ class RunRecorder:
         messages += bridge_sample_messages(t, self.stations, tb.station_x, r["acc_mps2"], r["disp_m"],
                                            tb.deck_link_x if ballasted else None, r["interface_forces_N"])
         messages += vehicle_sample_messages(t, self.cars, body)
-        for topic, data in messages:
-            self.bag.write_serialized(topic, data, ns)
+        self.bag.write_serialized_many(messages, ns)
 
     def _append_sample(self, t: float, r: dict, body: np.ndarray) -> None:
         self.sample_t.append(t)
