@@ -315,17 +315,13 @@ class TrackBridgeModel:
         """The rail DOFs under this step's detection zones and contact points (rail_interface.py)."""
         return RailInterface(self.rail_line, sample_positions_m, force_positions_m)
 
-    def _step_displacement(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
-        """u_{n+1} of step n -> n+1 from the committed state under nodal loads at t_{n+1}."""
-        return self.integrator.step_displacement(dt, None, interface_dofs, interface_loads_N)
-
     def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
         """Tentative step n -> n+1 under the predicted contact forces, given as consistent nodal
         loads on ``interface_dofs`` (N or N m: RailInterface.load_vector); returns the
         displacements of those DOFs (m or rad). The state is not changed: :meth:`commit`
         takes the converged loads."""
-        dofs = np.asarray(interface_dofs, dtype=int)
-        return self._step_displacement(step, dt, dofs, interface_loads_N)[dofs]
+        dofs = np.asarray(interface_dofs, dtype=np.int64)
+        return self.integrator.step_displacement(dt, None, dofs, interface_loads_N)[dofs]
 
     def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray:
         """G = K_eff^-1 (step size dt) restricted to ``interface_dofs`` (m/N, rad/N, ...).
@@ -352,8 +348,7 @@ class TrackBridgeModel:
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""
-        u_next = self._step_displacement(step, dt, interface_dofs, interface_loads_N)
-        self.integrator.commit(self.integrator.complete_state(dt, u_next))
+        self.integrator.commit_step(dt, None, interface_dofs, interface_loads_N)
 
     # ------------------------------------------------------------------ sensors
     def sensor_readings(self, t_s: float | None = None) -> dict:

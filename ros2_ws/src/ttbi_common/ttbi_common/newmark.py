@@ -9,8 +9,8 @@ so every step size dt needs one factorisation of the effective stiffness
 cached and reused for every step and every STM iteration with that dt.
 
 A tentative step always starts from the last committed state (u_n, v_n, a_n)
-(:meth:`NewmarkIntegrator.predictor_rhs`, :meth:`NewmarkIntegrator.step_displacement`); the
-STM loop takes one per step and then :meth:`NewmarkIntegrator.commit` once.
+(:meth:`NewmarkIntegrator.step_displacement`); the STM loop takes one per step and then
+:meth:`NewmarkIntegrator.commit_step` once.
 """
 
 from __future__ import annotations
@@ -53,9 +53,8 @@ class NewmarkState:
         return NewmarkState(self.u.copy(), self.v.copy(), self.a.copy())
 
 
-_NO_LOAD = np.zeros(0)                      # "no constant load" / "no values" for solve_loaded
+_NO_LOAD = np.zeros(0)                      # "no constant load" / "no values" for the kernels
 _NO_DOFS = np.zeros(0, dtype=np.int64)
-_NO_LOAD_KERNEL = np.zeros(0)               # the same, as a constant inside the kernels
 
 
 class _BandedCholesky:
@@ -103,22 +102,20 @@ class _BandedCholesky:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         rhs = np.asarray(rhs, dtype=float)
         if rhs.ndim == 1:
-            return self.solve_loaded(np.ascontiguousarray(rhs), _NO_LOAD, _NO_DOFS, _NO_LOAD)
+            return _banded_solve(*self.kernel_factor, np.ascontiguousarray(rhs), _NO_LOAD, _NO_DOFS, _NO_LOAD)
         x, info = scipy.linalg.lapack.dpbtrs(self._factor, rhs, lower=0)
         if info != 0:
             raise np.linalg.LinAlgError(f"banded solve failed (LAPACK dpbtrs info={info})")
         return x
 
+    @property
+    def kernel_factor(self) -> tuple:
+        """The factor as the compiled substitutions take it (see _banded_solve)."""
+        return self._forward_rows, self._backward_rows, self._inverse_diagonal, self._inverse_diagonal_reversed
+
     def inverse_block(self, dofs: np.ndarray) -> np.ndarray:
         """K^-1 restricted to the rows and columns ``dofs``: one compiled solve per DOF."""
-        return _banded_inverse_block(self._forward_rows, self._backward_rows, self._inverse_diagonal,
-                                     self._inverse_diagonal_reversed, np.asarray(dofs, dtype=np.int64))
-
-    def solve_loaded(self, base: np.ndarray, constant: np.ndarray, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """x = K^-1 (base + constant + E values), E putting values[i] on DOF dofs[i] (an empty
-        ``constant`` adds nothing); contiguous float arrays and an int64 ``dofs``."""
-        return _banded_solve(self._forward_rows, self._backward_rows, self._inverse_diagonal,
-                             self._inverse_diagonal_reversed, base, constant, dofs, values)
+        return _banded_inverse_block(*self.kernel_factor, np.asarray(dofs, dtype=np.int64))
 
 
 @njit(cache=True, fastmath=True)
@@ -136,16 +133,14 @@ def _forward_substitution(rows, inverse_diagonal, work):
 @njit(cache=True)
 def _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, base, constant, dofs,
                   values):
-    """x = K^-1 rhs, rhs = base + constant + E values (see solve_loaded), with K = U^T U:
+    """x = K^-1 rhs, rhs = base + constant + E values (E putting values[i] on DOF dofs[i]; an
+    empty ``constant`` adds nothing), with K = U^T U:
     U^T y = rhs (forward substitution), then U x = y, run as a forward substitution over the
     reversed unknowns (ascending loops vectorise; this is what makes it faster than dpbtrs)."""
     n, bw = forward_rows.shape
     work = np.zeros(n + bw)
     work[bw:] = base
-    if constant.size:
-        work[bw:] += constant
-    for i in range(dofs.size):
-        work[bw + dofs[i]] += values[i]
+    _add_loads(work[bw:], constant, dofs, values)
     _forward_substitution(forward_rows, inverse_diagonal, work)
     work[bw:] = work[bw:][::-1].copy()
     _forward_substitution(backward_rows, inverse_diagonal_reversed, work)
@@ -167,9 +162,10 @@ class _DenseInverse:
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         return self._inverse @ rhs
 
-    def solve_loaded(self, base: np.ndarray, constant: np.ndarray, dofs: np.ndarray, values: np.ndarray) -> np.ndarray:
-        """x = K^-1 (base + constant + E values), as _BandedCholesky.solve_loaded."""
-        return _dense_solve_loaded(self._inverse, base, constant, dofs, values)
+    @property
+    def kernel_factor(self) -> tuple:
+        """The inverse as the compiled steps take it (see _dense_step)."""
+        return (self._inverse,)
 
 
 class NewmarkIntegrator:
@@ -195,7 +191,11 @@ class NewmarkIntegrator:
         self.n = self.K.shape[0]
         self._solvers: dict[float, object] = {}
         self.state = NewmarkState(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
-        self._predictor = (None, None, None)        # (dt, the state it was computed from, rhs)
+        self._predictor = (None, None, None)        # (dt, the state it was computed from, predictor load)
+        self._coefficients: dict[float, np.ndarray] = {}
+        # M and C as the compiled steps take them: CSR arrays (sparse) or the dense matrices.
+        self._kernel_matrices = ((self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
+                                  self.C.indptr) if self.sparse else (self.M, self.C))
 
     # --- factorisations -------------------------------------------------------------------
     def effective_solver(self, dt: float):
@@ -236,57 +236,57 @@ class NewmarkIntegrator:
         a0 = solver.solve(-(self.C @ v0))
         self.state = NewmarkState(np.array(u0, dtype=float), v0, a0)
 
-    def predictor_rhs(self, dt: float) -> np.ndarray:
-        """The part of the effective load that comes from the committed state.
+    def predictor_coefficients(self, dt: float) -> np.ndarray:
+        """(a0, a2, a3, a1, a4, a5) of the predictor load for step size dt:
 
         K_eff u_{n+1} = f_{n+1} + M (a0 u_n + a2 v_n + a3 a_n) + C (a1 u_n + a4 v_n + a5 a_n),
         with a0 = 1/(beta dt^2), a1 = gamma/(beta dt), a2 = 1/(beta dt), a3 = 1/(2 beta) - 1,
         a4 = gamma/beta - 1, a5 = dt (gamma/(2 beta) - 1)  (Bathe, Finite Element Procedures,
-        Table 9.3). It does not change within one step: it is computed once per committed
-        state and step size, and the same array is returned until the state changes (callers
-        must not modify it).
+        Table 9.3); in the order the kernels take them (M's three, then C's three).
         """
         b, g = self.beta, self.gamma
-        s = self.state
-        cached_dt, cached_state, cached = self._predictor
-        if cached_dt == dt and cached_state is s:
-            return cached
-        a0 = 1.0 / (b * dt * dt)
-        a1 = g / (b * dt)
-        a2 = 1.0 / (b * dt)
-        a3 = 1.0 / (2.0 * b) - 1.0
-        a4 = g / b - 1.0
-        a5 = dt * (g / (2.0 * b) - 1.0)
-        out = np.empty(self.n)
-        if self.sparse:
-            # The same sum in one compiled pass over both sparse matrices.
-            _csr_pair_predictor(self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
-                                self.C.indptr, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
-        else:
-            _dense_pair_predictor(self.M, self.C, s.u, s.v, s.a, a0, a2, a3, a1, a4, a5, out)
-        self._predictor = (dt, s, out)
-        return out
+        return np.array([1.0 / (b * dt * dt), 1.0 / (b * dt), 1.0 / (2.0 * b) - 1.0,
+                         g / (b * dt), g / b - 1.0, dt * (g / (2.0 * b) - 1.0)])
 
     def step_displacement(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray,
                           loads: np.ndarray) -> np.ndarray:
         """u_{n+1} of a step of size dt from the committed state under the load vector
-        f_{n+1} = constant_load (length n, or None) + ``loads`` on DOFs ``dofs``:
-        K_eff u_{n+1} = f_{n+1} + predictor_rhs(dt). The state is not changed."""
-        constant = _NO_LOAD if constant_load is None else constant_load
-        return self.effective_solver(dt).solve_loaded(self.predictor_rhs(dt), constant,
-                                                      np.asarray(dofs, dtype=np.int64),
-                                                      np.ascontiguousarray(loads, dtype=float))
+        f_{n+1} = constant_load (length n, or None) + ``loads`` on DOFs ``dofs``; the predictor
+        load of :meth:`predictor_coefficients` is added. The state is not changed."""
+        arguments = self._step_arguments(dt, constant_load, dofs, loads)
+        u_next = (_sparse_step if self.sparse else _dense_step)(*arguments)
+        self._keep_predictor(dt, arguments)
+        return u_next
 
-    def complete_state(self, dt: float, u_next: np.ndarray) -> NewmarkState:
-        """Velocity and acceleration at n+1 from u_{n+1} (Newmark's update formulas)."""
+    def commit_step(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray, loads: np.ndarray) -> None:
+        """Take the step of :meth:`step_displacement` under these loads and make it the
+        committed state (velocity and acceleration by Newmark's update formulas)."""
+        arguments = self._step_arguments(dt, constant_load, dofs, loads)
+        u_next, v_next, a_next = (_sparse_commit if self.sparse else _dense_commit)(
+            *arguments, self.beta, self.gamma, dt)
+        self.state = NewmarkState(u_next, v_next, a_next)
+
+    def _step_arguments(self, dt: float, constant_load, dofs, loads) -> tuple:
+        """The arguments of the compiled step kernels for step size dt. The predictor load
+        does not change within a step: the tentative step computes it into a buffer that the
+        commit of the same step reuses (``ready``)."""
+        solver = self.effective_solver(dt)
+        coefficients = self._coefficients.get(dt)
+        if coefficients is None:
+            coefficients = self._coefficients[dt] = self.predictor_coefficients(dt)
         s = self.state
-        v_next, a_next = _newmark_update(s.u, s.v, s.a, np.ascontiguousarray(u_next, dtype=float), self.beta,
-                                         self.gamma, dt)
-        return NewmarkState(u_next, v_next, a_next)
+        cached_dt, cached_state, predictor = self._predictor
+        ready = cached_dt == dt and cached_state is s
+        if not ready:
+            predictor = np.empty(self.n)
+        return (*self._kernel_matrices, s.u, s.v, s.a, coefficients, predictor, ready, *solver.kernel_factor,
+                _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
+                np.ascontiguousarray(loads, dtype=float))
 
-    def commit(self, new_state: NewmarkState) -> None:
-        """Make ``new_state`` the committed state that the next step starts from."""
-        self.state = new_state
+    def _keep_predictor(self, dt: float, arguments: tuple) -> None:
+        """Remember the predictor a step kernel has just computed for the committed state."""
+        predictor = arguments[len(self._kernel_matrices) + 4]
+        self._predictor = (dt, self.state, predictor)
 
 
 @njit(cache=True)
@@ -316,7 +316,7 @@ def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse
     unit = np.zeros(1)
     for j in range(dofs.size):
         column = _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
-                               np.zeros(n), _NO_LOAD_KERNEL, dofs[j:j + 1], unit + 1.0)
+                               np.zeros(n), _NO_LOAD, dofs[j:j + 1], unit + 1.0)
         for i in range(dofs.size):
             out[i, j] = column[dofs[i]]
     return out
@@ -336,14 +336,58 @@ def _dense_pair_predictor(M, C, u, v, a, m_u, m_v, m_a, c_u, c_v, c_a, out):
 
 
 @njit(cache=True)
-def _dense_solve_loaded(inverse, base, constant, dofs, values):
-    """x = K^-1 (base + constant + E values) with the dense inverse K^-1 (see solve_loaded)."""
-    rhs = base.copy()
+def _add_loads(rhs, constant, dofs, values):
+    """rhs += constant (if not empty) and rhs[dofs[i]] += values[i]."""
     if constant.size:
         rhs += constant
     for i in range(dofs.size):
         rhs[dofs[i]] += values[i]
+
+
+@njit(cache=True)
+def _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
+                 ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, constant, dofs,
+                 values):
+    """u_{n+1} = K_eff^-1 (predictor + constant + E values) for sparse M, C and the banded
+    factor of K_eff; the predictor load is computed into ``predictor`` unless ``ready``."""
+    if not ready:
+        _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients[0],
+                            coefficients[1], coefficients[2], coefficients[3], coefficients[4], coefficients[5],
+                            predictor)
+    return _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, predictor,
+                         constant, dofs, values)
+
+
+@njit(cache=True)
+def _sparse_commit(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
+                   ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, constant, dofs,
+                   values, beta, gamma, dt):
+    """(u, v, a) at n+1: _sparse_step, then Newmark's update formulas."""
+    u_next = _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients,
+                          predictor, ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
+                          constant, dofs, values)
+    v_next, a_next = _newmark_update(u, v, a, u_next, beta, gamma, dt)
+    return u_next, v_next, a_next
+
+
+@njit(cache=True)
+def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values):
+    """u_{n+1} = K_eff^-1 (predictor + constant + E values) with dense M, C and K_eff^-1; the
+    predictor load is computed into ``predictor`` unless ``ready``."""
+    if not ready:
+        _dense_pair_predictor(M, C, u, v, a, coefficients[0], coefficients[1], coefficients[2], coefficients[3],
+                              coefficients[4], coefficients[5], predictor)
+    rhs = predictor.copy()
+    _add_loads(rhs, constant, dofs, values)
     return inverse @ rhs
+
+
+@njit(cache=True)
+def _dense_commit(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values, beta, gamma, dt):
+    """(u, v, a) at n+1: _dense_step, then Newmark's update formulas."""
+    u_next = _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values)
+    v_next, a_next = _newmark_update(u, v, a, u_next, beta, gamma, dt)
+    return u_next, v_next, a_next
 
 
 @njit(cache=True)

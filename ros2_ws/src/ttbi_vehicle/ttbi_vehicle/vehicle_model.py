@@ -124,10 +124,6 @@ class VehicleModel:
         return forces
 
     # ------------------------------------------------------------------ STM contract
-    def _step_displacement(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
-        """u_{n+1} of step n -> n+1 under gravity and wheel forces (N, up) at t_{n+1}."""
-        return self.integrator.step_displacement(dt, self.gravity, self.wheel_dof, wheel_forces_N)
-
     def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray:
         """Tentative step n -> n+1 from the committed state under wheel forces at t_{n+1} (N,
         upward on the wheels); returns the wheel-centre displacements (m, upward).
@@ -137,7 +133,9 @@ class VehicleModel:
         iterates over that; stm.py)."""
         if self.integrator is None:
             return np.zeros(self.n_wheels)
-        return self._step_displacement(step, dt, np.asarray(wheel_forces_N, dtype=float))[self.wheel_dof]
+        u_next = self.integrator.step_displacement(dt, self.gravity, self.wheel_dof,
+                                                   np.asarray(wheel_forces_N, dtype=float))
+        return u_next[self.wheel_dof]
 
     def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray:
         """D[i, j]: wheel-centre displacement of wheel i (m, up) at the end of a step of size dt
@@ -155,8 +153,7 @@ class VehicleModel:
         """Complete step n -> n+1 under the converged wheel forces (N) and keep that state."""
         if self.integrator is None:
             return
-        u_next = self._step_displacement(step, dt, np.asarray(wheel_forces_N, dtype=float))
-        self.integrator.commit(self.integrator.complete_state(dt, u_next))
+        self.integrator.commit_step(dt, self.gravity, self.wheel_dof, np.asarray(wheel_forces_N, dtype=float))
 
     # ------------------------------------------------------------------ outputs
     def body_accelerations_mps2(self, t_s: float | None = None) -> np.ndarray:
