@@ -79,6 +79,21 @@ class Simulation:
 
 def build_simulation(scenario: dict) -> Simulation:
     """Validate every section, cross-check them, and build the models (no time stepping)."""
+    vehicle_p, track_p, bridge_p, sensors_p, solver, run, profile, vehicle, contact = _checked_parts(scenario)
+    track_bridge = TrackBridgeModel(track_p, bridge_p, sensors_p, solver.newmark_beta, solver.newmark_gamma)
+    stm = StaggeredTimeMarching(vehicle, track_bridge, contact, profile, solver)
+    return Simulation(scenario, vehicle, track_bridge, contact, profile, solver, run, stm)
+
+
+def check_scenario(scenario: dict) -> None:
+    """Every check of :func:`build_simulation` (ScenarioError on the first refusal), without
+    assembling the track-bridge model, which no check needs: a sweep runs this over all its
+    cases before computing any (about 0.3 s per case saved)."""
+    _checked_parts(scenario)
+
+
+def _checked_parts(scenario: dict) -> tuple:
+    """The validated sections, run parameters, rail profile, vehicle and contact models."""
     check_keys(scenario, "scenario", TOP_LEVEL_KEYS, required=["vehicle", "bridge"])
     vehicle_p = parse_vehicle(scenario)
     track_p = parse_track(scenario)
@@ -127,7 +142,6 @@ def build_simulation(scenario: dict) -> Simulation:
 
     profile = rail_profile_from_scenario(scenario.get("irregularities") or {}, rail_start, rail_end)
     vehicle = VehicleModel(vehicle_p, solver.newmark_beta, solver.newmark_gamma)
-    track_bridge = TrackBridgeModel(track_p, bridge_p, sensors_p, solver.newmark_beta, solver.newmark_gamma)
     rssi = list(profile.rssi)
     contact = build_contact(scenario, vehicle, rssi)
     if rssi and contact.radius_m is not None:
@@ -136,9 +150,8 @@ def build_simulation(scenario: dict) -> Simulation:
             raise ScenarioError("irregularities.rssi", [r.position_m for r in rssi],
                                 "no wheel may stand on an RSSI at t = 0 (move the RSSI or "
                                 "vehicle.leading_wheel_start_m)")
-    stm = StaggeredTimeMarching(vehicle, track_bridge, contact, profile, solver)
-    return Simulation(scenario, vehicle, track_bridge, contact, profile, solver,
-                      RunParameters(end_gap, duration), stm)
+    return (vehicle_p, track_p, bridge_p, sensors_p, solver, RunParameters(end_gap, duration), profile, vehicle,
+            contact)
 
 
 def load_simulation(name_or_path: str | None) -> Simulation:

@@ -15,8 +15,8 @@ A sweep file is YAML (docs/studies.md has the full reference)::
     output: results/speed_location             # optional; relative to this file's folder
     outputs: summary                           # summary (default) | histories | bag | a list
 
-Every case is built into a full scenario and checked with ``build_simulation`` (the scenario
-check of ttbi_contact) before any case runs; the first problem raises :class:`SweepError`,
+Every case is built into a full scenario and checked with ``check_scenario`` (every check of
+ttbi_contact's ``build_simulation``, without assembling the models) before any case runs; the first problem raises :class:`SweepError`,
 whose message names the sweep field, the value and what is allowed.
 
 A case is identified by the SHA-256 of its full scenario (``ttbi_common.scenario.scenario_hash``,
@@ -33,7 +33,7 @@ from typing import Any, Mapping
 import yaml
 
 from ttbi_common.scenario import ScenarioError, load_scenario_file, load_yaml_mapping, scenario_hash
-from ttbi_contact.simulation import build_simulation, bundled_scenarios, resolve_scenario
+from ttbi_contact.simulation import bundled_scenarios, check_scenario, resolve_scenario
 
 from .paths import PathError, has_path, parse_path, set_path
 
@@ -193,7 +193,7 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
     ``output`` overrides the file's ``output`` (relative to the current folder). Relative paths
     inside a file (``base``, ``output``) are relative to the file's folder; for a dict, to the
     current folder. With ``validate`` (default) every case's scenario goes through
-    ``build_simulation``; any refusal raises SweepError naming the case and the parameter.
+    ``check_scenario``; any refusal raises SweepError naming the case and the parameter.
     """
     if isinstance(source, Mapping):
         doc, folder, stem = dict(source), Path.cwd(), "sweep"
@@ -317,9 +317,9 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
 
 
 def _validate_case(scenario: dict, index: int, prefix: str, values: Mapping, fixed: Mapping, base: dict) -> None:
-    """build_simulation on the case; a refusal becomes a SweepError naming the parameter."""
+    """The scenario check on the case; a refusal becomes a SweepError naming the parameter."""
     try:
-        build_simulation(scenario)
+        check_scenario(scenario)
     except ScenarioError as exc:
         field_path = exc.path[len("scenario."):] if exc.path.startswith("scenario.") else exc.path
         # Which sweep field set the refused scenario field? The longest parameter path that is
