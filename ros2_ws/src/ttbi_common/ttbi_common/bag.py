@@ -554,7 +554,19 @@ class Rosbag2Writer:
         publish_time_ns: int | None = None,
     ) -> None:
         """Write an already CDR-encoded message (e.g. from a raw=True subscription)."""
-        info = self._topic(topic)
+        self._write_records([(topic, cdr_bytes)], log_time_ns, publish_time_ns)
+
+    def write_serialized_many(self, messages: Sequence[tuple[str, bytes]], log_time_ns: int) -> None:
+        """Write several already CDR-encoded messages (topic, bytes) that share one timestamp
+        (log and publish time), e.g. all sensors of one sample: the same records as one
+        :meth:`write_serialized` per message, with the checks made once."""
+        self._write_records(messages, log_time_ns, None)
+
+    def _write_records(self, messages: Sequence[tuple[str, bytes]], log_time_ns: int,
+                       publish_time_ns: int | None) -> None:
+        """The records of messages (topic, CDR bytes) with one log and publish time."""
+        self._check_open()
+        infos = [self._topic(topic) for topic, _ in messages]
         if self._metadata_stale:
             # Topics declared since the last metadata.yaml: list them before their first
             # message, so that a bag cut short still names every topic it holds.
@@ -562,37 +574,13 @@ class Rosbag2Writer:
         log_time = _time_ns(log_time_ns, "log_time_ns")
         publish_time = log_time if publish_time_ns is None else _time_ns(publish_time_ns,
                                                                          "publish_time_ns")
-        self._mcap.add_message(
-            channel_id=info.channel_id,
-            log_time=log_time,
-            data=bytes(cdr_bytes),
-            publish_time=publish_time,
-            sequence=info.count,
-        )
-        info.count += 1
-        self._message_count += 1
-        self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
-        self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
-
-    def write_serialized_many(self, messages: Sequence[tuple[str, bytes]], log_time_ns: int) -> None:
-        """Write several already CDR-encoded messages (topic, bytes) that share one timestamp
-        (log and publish time), e.g. all sensors of one sample: the same records as one
-        :meth:`write_serialized` per message, with the checks made once."""
-        self._check_open()
-        if self._metadata_stale:
-            self._write_metadata()
-        log_time = _time_ns(log_time_ns, "log_time_ns")
-        topics = self._topics
         add = self._mcap.add_message
-        for topic, cdr_bytes in messages:
-            info = topics.get(topic)
-            if info is None:
-                info = self._topic(topic)            # raises the unknown-topic error
-            add(channel_id=info.channel_id, log_time=log_time, data=bytes(cdr_bytes), publish_time=log_time,
+        for info, (_, cdr_bytes) in zip(infos, messages):
+            add(channel_id=info.channel_id, log_time=log_time, data=bytes(cdr_bytes), publish_time=publish_time,
                 sequence=info.count)
             info.count += 1
-        if messages:
-            self._message_count += len(messages)
+        if infos:
+            self._message_count += len(infos)
             self._start_ns = log_time if self._start_ns is None else min(self._start_ns, log_time)
             self._end_ns = log_time if self._end_ns is None else max(self._end_ns, log_time)
 

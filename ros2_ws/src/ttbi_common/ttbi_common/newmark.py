@@ -252,24 +252,11 @@ class NewmarkIntegrator:
                           loads: np.ndarray) -> np.ndarray:
         """u_{n+1} of a step of size dt from the committed state under the load vector
         f_{n+1} = constant_load (length n, or None) + ``loads`` on DOFs ``dofs``; the predictor
-        load of :meth:`predictor_coefficients` is added. The state is not changed."""
-        arguments = self._step_arguments(dt, constant_load, dofs, loads)
-        u_next = (_sparse_step if self.sparse else _dense_step)(*arguments)
-        self._keep_predictor(dt, arguments)
-        return u_next
+        load of :meth:`predictor_coefficients` is added. The state is not changed.
 
-    def commit_step(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray, loads: np.ndarray) -> None:
-        """Take the step of :meth:`step_displacement` under these loads and make it the
-        committed state (velocity and acceleration by Newmark's update formulas)."""
-        arguments = self._step_arguments(dt, constant_load, dofs, loads)
-        u_next, v_next, a_next = (_sparse_commit if self.sparse else _dense_commit)(
-            *arguments, self.beta, self.gamma, dt)
-        self.state = NewmarkState(u_next, v_next, a_next)
-
-    def _step_arguments(self, dt: float, constant_load, dofs, loads) -> tuple:
-        """The arguments of the compiled step kernels for step size dt. The predictor load
-        does not change within a step: the tentative step computes it into a buffer that the
-        commit of the same step reuses (``ready``)."""
+        The predictor load does not change within a step: the first call for a committed
+        state computes it (in the same compiled call as the solve) into a buffer that later
+        calls for that state, such as the commit, reuse."""
         solver = self.effective_solver(dt)
         coefficients = self._coefficients.get(dt)
         if coefficients is None:
@@ -279,14 +266,20 @@ class NewmarkIntegrator:
         ready = cached_dt == dt and cached_state is s
         if not ready:
             predictor = np.empty(self.n)
-        return (*self._kernel_matrices, s.u, s.v, s.a, coefficients, predictor, ready, *solver.kernel_factor,
-                _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
-                np.ascontiguousarray(loads, dtype=float))
+        u_next = (_sparse_step if self.sparse else _dense_step)(
+            *self._kernel_matrices, s.u, s.v, s.a, coefficients, predictor, ready, *solver.kernel_factor,
+            _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
+            np.ascontiguousarray(loads, dtype=float))
+        self._predictor = (dt, s, predictor)
+        return u_next
 
-    def _keep_predictor(self, dt: float, arguments: tuple) -> None:
-        """Remember the predictor a step kernel has just computed for the committed state."""
-        predictor = arguments[len(self._kernel_matrices) + 4]
-        self._predictor = (dt, self.state, predictor)
+    def commit_step(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray, loads: np.ndarray) -> None:
+        """Take the step of :meth:`step_displacement` under these loads and make it the
+        committed state (velocity and acceleration by Newmark's update formulas)."""
+        s = self.state
+        u_next = self.step_displacement(dt, constant_load, dofs, loads)
+        v_next, a_next = _newmark_update(s.u, s.v, s.a, u_next, self.beta, self.gamma, dt)
+        self.state = NewmarkState(u_next, v_next, a_next)
 
 
 @njit(cache=True)
@@ -313,10 +306,10 @@ def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse
     """out[:, j] = (K^-1 e_dofs[j])[dofs]: the block of K^-1 on ``dofs``, column by column."""
     n = forward_rows.shape[0]
     out = np.empty((dofs.size, dofs.size))
-    unit = np.zeros(1)
+    one = np.ones(1)
     for j in range(dofs.size):
         column = _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
-                               np.zeros(n), _NO_LOAD, dofs[j:j + 1], unit + 1.0)
+                               np.zeros(n), _NO_LOAD, dofs[j:j + 1], one)
         for i in range(dofs.size):
             out[i, j] = column[dofs[i]]
     return out
@@ -359,18 +352,6 @@ def _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v,
 
 
 @njit(cache=True)
-def _sparse_commit(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
-                   ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, constant, dofs,
-                   values, beta, gamma, dt):
-    """(u, v, a) at n+1: _sparse_step, then Newmark's update formulas."""
-    u_next = _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients,
-                          predictor, ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
-                          constant, dofs, values)
-    v_next, a_next = _newmark_update(u, v, a, u_next, beta, gamma, dt)
-    return u_next, v_next, a_next
-
-
-@njit(cache=True)
 def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values):
     """u_{n+1} = K_eff^-1 (predictor + constant + E values) with dense M, C and K_eff^-1; the
     predictor load is computed into ``predictor`` unless ``ready``."""
@@ -380,14 +361,6 @@ def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant
     rhs = predictor.copy()
     _add_loads(rhs, constant, dofs, values)
     return inverse @ rhs
-
-
-@njit(cache=True)
-def _dense_commit(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values, beta, gamma, dt):
-    """(u, v, a) at n+1: _dense_step, then Newmark's update formulas."""
-    u_next = _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values)
-    v_next, a_next = _newmark_update(u, v, a, u_next, beta, gamma, dt)
-    return u_next, v_next, a_next
 
 
 @njit(cache=True)

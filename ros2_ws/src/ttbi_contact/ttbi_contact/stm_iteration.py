@@ -47,8 +47,9 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
     (x m, wheel index, share of the wheel's force).
 
     Returns (iterations, forces N, interface loads N, point x m, point force N, point wheel,
-    point compression m, point share of its wheel's force, residual N): iterations is the number of evaluations, or
-    NOT_CONVERGED (the residual tells which wheel) or OUTSIDE_INTERFACE.
+    point compression m, point share of its wheel's force, residual N): iterations is the
+    number of evaluations, or NOT_CONVERGED (the residual tells which wheel) or
+    OUTSIDE_INTERFACE.
     """
     n_w = wheel_x.size
     n_i = q_pred.size
@@ -102,4 +103,3 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
         point_share = share
         counts = new_counts
     return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, point_share, residual)
-

@@ -16,8 +16,9 @@ A sweep file is YAML (docs/studies.md has the full reference)::
     outputs: summary                           # summary (default) | histories | bag | a list
 
 Every case is built into a full scenario and checked with ``check_scenario`` (every check of
-ttbi_contact's ``build_simulation``, without assembling the models) before any case runs; the first problem raises :class:`SweepError`,
-whose message names the sweep field, the value and what is allowed.
+ttbi_contact's ``build_simulation``, without assembling the models) before any case runs; the
+first problem raises :class:`SweepError`, whose message names the sweep field, the value and
+what is allowed.
 
 A case is identified by the SHA-256 of its full scenario (``ttbi_common.scenario.scenario_hash``,
 the same as ``scenario_sha256`` in the run's summary); ``case_id`` is its first 16 hex digits.
