@@ -1,14 +1,13 @@
-"""Test set-up: make the ROS-free model packages importable from the source tree.
-
-The ROS nodes run from the colcon install (scripts/env.sh); the physics packages are plain
-Python and are imported here straight from ros2_ws/src so that a test always sees the code
-as it is in the work tree.
-"""
+"""Test set-up: import the project's packages from the paths the nodes use (tests/workspace.py)."""
 
 import sys
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-for package_dir in sorted((REPO_ROOT / "ros2_ws" / "src").iterdir()):
-    if (package_dir / "setup.py").is_file() and str(package_dir) not in sys.path:
-        sys.path.insert(0, str(package_dir))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from workspace import package_dirs  # noqa: E402
+
+for package_dir in reversed(package_dirs()):
+    if package_dir in sys.path:
+        sys.path.remove(package_dir)
+    sys.path.insert(0, package_dir)

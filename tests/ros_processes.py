@@ -2,7 +2,8 @@
 the processes a test started, stopped by PID when it ends.
 
 Every such process gets ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, a ROS_DOMAIN_ID of the test's
-own, and the work tree's packages first on PYTHONPATH (as tests/conftest.py does here).
+own, and the project's packages first on PYTHONPATH from the paths this test process uses
+(tests/workspace.py).
 """
 
 import os
@@ -10,7 +11,8 @@ import signal
 import subprocess
 from pathlib import Path
 
-SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
+from workspace import python_path
+
 
 
 class DomainIds:
@@ -31,8 +33,7 @@ def ros_env(domain_id: int) -> dict:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["PYTHONUNBUFFERED"] = "1"
-    src = [str(p) for p in sorted(SRC.iterdir()) if (p / "setup.py").is_file()]
-    env["PYTHONPATH"] = os.pathsep.join(src + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
     return env
 
 

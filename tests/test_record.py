@@ -33,7 +33,6 @@ from ttbi_record.player import plan_playback
 from ros_processes import DomainIds, Processes, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
-SRC = REPO / "ros2_ws" / "src"
 
 # Domain ids 60..79: four blocks of five, one block per test run (by process id).
 _DOMAINS = DomainIds(60, 4)

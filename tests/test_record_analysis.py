@@ -23,8 +23,9 @@ from ttbi_record.bagfile import (BagNotFoundError, NotAnMcapError, TruncatedBagE
                                  match_topics, open_bag)
 from ttbi_record.signals import en1990_cutoff_hz, en1990_gain
 
+from workspace import python_path
+
 REPO = Path(__file__).resolve().parents[1]
-SRC = REPO / "ros2_ws" / "src"
 FS = 1000.0
 N = 4001                       # 0..4 s at 1 kHz: whole periods of every test sine, starting and ending at 0
                                # (at rest, as a train crossing does: no end effect of the zero-phase filter)
@@ -37,8 +38,7 @@ def env() -> dict:
     e = dict(os.environ)
     e["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     e["ROS_DOMAIN_ID"] = str(60 + os.getpid() % 20)       # nothing is published; own domain anyway
-    e["PYTHONPATH"] = os.pathsep.join([str(p) for p in sorted(SRC.iterdir()) if (p / "setup.py").exists()]
-                                      + [e.get("PYTHONPATH", "")])
+    e["PYTHONPATH"] = python_path(e.get("PYTHONPATH", ""))
     return e
 
 

@@ -17,8 +17,9 @@ from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 
+from workspace import python_path
+
 REPO = Path(__file__).resolve().parents[1]
-SRC = REPO / "ros2_ws" / "src"
 
 SUMMARY_KEYS = ["static_wheel_load_N", "max_wheel_rail_force_N", "min_wheel_rail_force_N", "max_bridge_acc_mps2",
                 "max_bridge_disp_m", "max_interface_force_N", "steps", "mean_iterations", "wall_time_s", "complete"]
@@ -26,8 +27,7 @@ SUMMARY_KEYS = ["static_wheel_load_N", "max_wheel_rail_force_N", "min_wheel_rail
 
 def cli(*args, **kwargs):
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(p) for p in sorted(SRC.iterdir()) if (p / "setup.py").exists()]
-                                        + [env.get("PYTHONPATH", "")])
+    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
     return subprocess.run([sys.executable, "-m", "ttbi_contact.runner", *args], capture_output=True, text=True,
                           env=env, timeout=600, **kwargs)
 
@@ -113,8 +113,7 @@ def test_default_scenario_bag_has_interface_force_and_every_car(tmp_path):
 def test_ctrl_c_leaves_a_finalised_bag_and_an_incomplete_summary(tmp_path):
     out = tmp_path / "interrupted"
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(p) for p in sorted(SRC.iterdir()) if (p / "setup.py").exists()]
-                                        + [env.get("PYTHONPATH", "")])
+    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "ttbi_contact.runner", "--output", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     deadline = time.time() + 60

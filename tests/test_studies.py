@@ -27,19 +27,15 @@ from ttbi_studies.paths import PathError, parse_path, set_path
 from ttbi_studies.spec import load_sweep, range_values
 from ttbi_studies.store import read_table
 
+from workspace import python_path
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.exit_length_m": 30.0,
          "run.duration_s": 0.45}
 
 
-def _package_path() -> str:
-    dirs = [str(d) for d in sorted((REPO_ROOT / "ros2_ws" / "src").iterdir()) if (d / "setup.py").is_file()]
-    old = os.environ.get("PYTHONPATH")
-    return os.pathsep.join(dirs + ([old] if old else []))
-
-
 def _env() -> dict:
-    env = dict(os.environ, PYTHONPATH=_package_path(), PYTHONUNBUFFERED="1")
+    env = dict(os.environ, PYTHONPATH=python_path(), PYTHONUNBUFFERED="1")
     return env
 
 

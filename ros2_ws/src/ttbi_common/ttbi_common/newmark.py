@@ -157,7 +157,9 @@ class _DenseInverse:
 
     def __init__(self, matrix: np.ndarray):
         factor = scipy.linalg.cho_factor(np.asarray(matrix, dtype=float))
-        self._inverse = scipy.linalg.cho_solve(factor, np.eye(matrix.shape[0]))
+        # C order whatever the size (LAPACK returns Fortran order, a 1x1 array counts as C):
+        # one memory layout, so _dense_step is compiled for one argument type (warm_kernels).
+        self._inverse = np.ascontiguousarray(scipy.linalg.cho_solve(factor, np.eye(matrix.shape[0])))
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         return self._inverse @ rhs

@@ -1,0 +1,60 @@
+"""After the warm-up, no scenario compiles a numba kernel.
+
+scripts/setup.sh compiles the kernels into the cache once by running the default scenario
+(ttbi_contact/warm_kernels.py), so that a node of the twin never compiles inside a service
+call and misses the coordinator's call timeout (5 s). That holds only if every scenario calls
+each kernel with the argument types of the default one (dtype, dimensions, memory layout): a
+kernel met with new types is compiled on first use. In CI a 1x1 vehicle matrix (C order) after
+the default train's 10x10 ones (Fortran order) did exactly that, inside the twin's first step.
+
+The test runs the warm-up in one fresh interpreter (from the cache when setup has run it),
+then each other bundled scenario (static start, coarse and fine steps) in a second one that
+records numba's compile events: a cache hit is not an event, a compilation is. Both import the
+packages from the nodes' paths (tests/workspace.py).
+"""
+
+import json
+import os
+import subprocess
+import sys
+
+from workspace import python_path
+
+STEP_OTHER_SCENARIOS = r"""
+import json
+import numba.core.event as numba_event
+from ttbi_contact.simulation import bundled_scenarios, default_scenario_path, load_simulation
+
+compiled = []
+with numba_event.install_recorder("numba:compile") as recorder:
+    for path in sorted(bundled_scenarios().values()):
+        if path == default_scenario_path():
+            continue
+        sim = load_simulation(str(path))
+        sim.stm.static_start()
+        t = 0.0
+        for step, dt in enumerate([sim.solver.coarse_step_s] * 3 + [sim.solver.fine_step_s] * 3, start=1):
+            t += dt
+            sim.stm.step(step, t, dt)
+        sim.track_bridge.sensor_readings(t)
+        for _, event in recorder.buffer:          # (time stamp, event) pairs
+            if event.is_start and event.data["dispatcher"].py_func.__module__.startswith("ttbi_"):
+                kernel = event.data["dispatcher"].py_func
+                compiled.append(f"{path.stem}: {kernel.__module__}.{kernel.__name__} {event.data['args']}")
+        recorder.buffer.clear()
+print(json.dumps(compiled))
+"""
+
+
+def run_python(args):
+    env = dict(os.environ)
+    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))      # the nodes' import paths
+    done = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+def test_no_bundled_scenario_compiles_a_kernel_after_the_warm_up():
+    run_python(["-m", "ttbi_contact.warm_kernels"])
+    compiled = json.loads(run_python(["-c", STEP_OTHER_SCENARIOS]).strip().splitlines()[-1])
+    assert compiled == [], "kernels compiled after the warm-up (new argument types):\n" + "\n".join(compiled)
