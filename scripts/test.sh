@@ -20,7 +20,7 @@ if [ "$has_path" -eq 0 ]; then
     set -- tests "$@"
 fi
 rc=0
-python -m pytest -q "$@" || rc=$?
+python -m pytest -q -n 2 --dist loadfile "$@" || rc=$?
 if [ "$rc" -eq 5 ]; then
     echo "test.sh: pytest collected no tests: counted as a failure" >&2
     exit 1

@@ -14,13 +14,24 @@ from pathlib import Path
 from workspace import python_path
 
 
-
 class DomainIds:
-    """ROS_DOMAIN_IDs for one test module, from ``first`` to ``first + 5 * blocks - 1``: a block
-    of five chosen by the process id, so that two test runs on one machine do not share a domain."""
+    """ROS_DOMAIN_IDs for one test module, from ``first`` to ``first + 5 * blocks - 1``, in blocks
+    of five, so that two test runs on one machine, or two pytest-xdist workers of one run
+    (scripts/test.sh runs ``pytest -n 2``), do not share a domain: each worker of a run takes a
+    block of its own (by worker number), the run's blocks are chosen by the process id of the
+    pytest that started it."""
 
     def __init__(self, first: int, blocks: int):
-        self.base = first + (os.getpid() % blocks) * 5
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "")          # "gw0", "gw1", ... under xdist
+        workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+        if worker.startswith("gw") and workers > 1:
+            if blocks < workers:
+                raise ValueError(f"{blocks} domain blocks for {workers} pytest-xdist workers")
+            run = os.getppid() % (blocks // workers)
+            block = run * workers + int(worker[2:]) % workers
+        else:
+            block = os.getpid() % blocks
+        self.base = first + block * 5
         self.count = 0
 
     def fresh(self) -> int:

@@ -405,7 +405,9 @@ def test_foxglove_client_gets_the_channel_list_and_cdr_messages(procs, tmp_path)
     node, _ = start_dashboard(procs, domain, foxglove_port=0)
     fox_port = int(wait_for_log(procs, "dashboard", r"foxglove: ws://127\.0\.0\.1:(\d+)").group(1))
     assert all(ip == "127.0.0.1" for ip, _ in tcp_listening(node.pid))
-    _, npz = start_source(procs, domain, tmp_path, over=None, duration=3.0)
+    # The source starts publishing when the dashboard subscribes; the Foxglove client subscribes
+    # a moment later (seconds on a loaded machine) and takes the first message it gets then.
+    _, npz = start_source(procs, domain, tmp_path, over=None, duration=15.0)
     topic = "/ttbi/bridge/accel/span_1_9"
     selected, info, channels, payload = run_async(_foxglove_client(fox_port, topic))
     assert selected == "foxglove.sdk.v1"
