@@ -369,16 +369,31 @@ def test_help_and_the_start_script():
 
 # --- Foxglove -------------------------------------------------------------------------------------------
 
-async def _foxglove_client(port, want_topic, timeout_s=60.0):
+async def _foxglove_client(port, want_topic, timeout_s=60.0, resubscribe_s=3.0):
+    """Connect, collect the advertised channels, subscribe to ``want_topic``, return the first
+    message on it. Like a live client, it subscribes again when nothing came for ``resubscribe_s``:
+    on a loaded machine foxglove-sdk 0.30 can refuse a subscription to a channel it has just
+    advertised ("attempted to subscribe to unknown channel"), a race inside the server."""
     from tornado.websocket import websocket_connect
     conn = await websocket_connect(f"ws://127.0.0.1:{port}/",
                                    subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"])
     selected = conn.selected_subprotocol
     server_info, channels, payload = None, {}, None
     deadline = time.monotonic() + timeout_s
-    subscribed = False
+    subscription_ids = []
+    last_subscribe = 0.0
     while time.monotonic() < deadline and payload is None:
-        msg = await asyncio.wait_for(conn.read_message(), timeout_s)
+        if want_topic in channels and time.monotonic() - last_subscribe > resubscribe_s:
+            if subscription_ids:
+                await conn.write_message(json.dumps({"op": "unsubscribe", "subscriptionIds": subscription_ids[-1:]}))
+            subscription_ids.append(len(subscription_ids) + 1)
+            await conn.write_message(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": subscription_ids[-1], "channelId": channels[want_topic]["id"]}]}))
+            last_subscribe = time.monotonic()
+        try:
+            msg = await asyncio.wait_for(conn.read_message(), 0.5)
+        except asyncio.TimeoutError:
+            continue
         if msg is None:
             break
         if isinstance(msg, str):
@@ -387,14 +402,10 @@ async def _foxglove_client(port, want_topic, timeout_s=60.0):
                 server_info = m
             elif m["op"] == "advertise":
                 channels.update({c["topic"]: c for c in m["channels"]})
-            if want_topic in channels and not subscribed:
-                await conn.write_message(json.dumps({"op": "subscribe", "subscriptions": [
-                    {"id": 1, "channelId": channels[want_topic]["id"]}]}))
-                subscribed = True
         elif msg[0] == 0x01:                          # messageData: opcode, subscription id, log time, payload
             sub_id = int.from_bytes(msg[1:5], "little")
             log_time = int.from_bytes(msg[5:13], "little")
-            if sub_id == 1:
+            if sub_id in subscription_ids:
                 payload = (log_time, msg[13:])
     conn.close()
     return selected, server_info, channels, payload

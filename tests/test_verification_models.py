@@ -157,3 +157,23 @@ def test_wheel_bridges_a_dip_shorter_than_its_geometry_allows():
     path, contacts = actual_centre_path(np.array([0.0]), rssi.height_m, 0.45, 0.06, 1e-5)
     assert -path[0] < 0.05 * 0.0015
     assert len(contacts[0]) == 2
+
+
+# --- Hertz contact law (paper 2.5.1) -----------------------------------------------------------
+
+def test_compiled_hertz_law_matches_the_closed_form_and_its_derivative():
+    """F = (delta/G)^1.5 (the paper's law, hertz.hertz_force) and dF/d(delta) = 1.5 delta^0.5 / G^1.5
+    from the compiled law the STM iteration uses; within 1e-12 relative. The static wheel load
+    97.85 kN sits at delta = G F^(2/3)."""
+    from ttbi_contact.hertz import (LAW_HERTZ, LAW_LINEAR, hertz_coefficient, hertz_compression, hertz_force,
+                                    law_force, law_force_and_stiffness)
+    G = hertz_coefficient(0.45)
+    delta_static = float(hertz_compression(97_850.0, G))
+    for delta in (1e-7, 1e-5, delta_static, 2e-4):
+        force, stiffness = law_force_and_stiffness(delta, LAW_HERTZ, G, 0.0)
+        assert force == pytest.approx(float(hertz_force(delta, G)), rel=1e-12)
+        assert stiffness == pytest.approx(1.5 * delta ** 0.5 / G ** 1.5, rel=1e-12)
+        assert law_force(delta, LAW_HERTZ, G, 0.0) == force
+    assert law_force_and_stiffness(delta_static, LAW_HERTZ, G, 0.0)[0] == pytest.approx(97_850.0, rel=1e-12)
+    assert law_force_and_stiffness(-1e-6, LAW_HERTZ, G, 0.0) == (0.0, 0.0)          # lifted off
+    assert law_force_and_stiffness(-1e-6, LAW_LINEAR, G, 2e9) == (-2e3, 2e9)       # bilateral spring

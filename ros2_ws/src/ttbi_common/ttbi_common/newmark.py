@@ -195,9 +195,13 @@ class NewmarkIntegrator:
         self.state = NewmarkState(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
         self._predictor = (None, None, None)        # (dt, the state it was computed from, predictor load)
         self._coefficients: dict[float, np.ndarray] = {}
-        # M and C as the compiled steps take them: CSR arrays (sparse) or the dense matrices.
-        self._kernel_matrices = ((self.M.data, self.M.indices, self.M.indptr, self.C.data, self.C.indices,
-                                  self.C.indptr) if self.sparse else (self.M, self.C))
+        # M and C as the compiled steps take them: CSR arrays (sparse) or the dense matrices. The
+        # CSR index arrays go in as unsigned views of the same memory: numba checks a signed
+        # index for a negative (wrap-around) value at every access, which made the predictor
+        # load 1.8x slower (BENCHMARKS.md).
+        self._kernel_matrices = ((self.M.data, _unsigned(self.M.indices), _unsigned(self.M.indptr), self.C.data,
+                                  _unsigned(self.C.indices), _unsigned(self.C.indptr))
+                                 if self.sparse else (self.M, self.C))
 
     # --- factorisations -------------------------------------------------------------------
     def effective_solver(self, dt: float):
@@ -284,6 +288,13 @@ class NewmarkIntegrator:
         self.state = NewmarkState(u_next, v_next, a_next)
 
 
+def _unsigned(index: np.ndarray) -> np.ndarray:
+    """A non-negative int32/int64 index array viewed as uint32/uint64 (no copy)."""
+    if index.size and index.min() < 0:
+        raise ValueError("negative index in a CSR index array")
+    return index.view(np.uint32 if index.dtype == np.int32 else np.uint64)
+
+
 @njit(cache=True)
 def _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a,
                         m_u, m_v, m_a, c_u, c_v, c_a, out):
@@ -362,7 +373,14 @@ def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant
                               coefficients[4], coefficients[5], predictor)
     rhs = predictor.copy()
     _add_loads(rhs, constant, dofs, values)
-    return inverse @ rhs
+    n = rhs.size
+    u_next = np.empty(n)
+    for i in range(n):               # K_eff^-1 rhs; a loop: for a few dozen DOFs, a BLAS call costs more
+        total = 0.0
+        for j in range(n):
+            total += inverse[i, j] * rhs[j]
+        u_next[i] = total
+    return u_next
 
 
 @njit(cache=True)

@@ -22,7 +22,7 @@ from numba import njit
 from ttbi_common.scenario import check_keys, get_choice, get_number, get_section
 
 from .hertz import (LAW_HERTZ, LAW_LINEAR, TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force,
-                    law_force, law_stiffness)
+                    law_force, law_force_and_stiffness)
 from .multipoint import contact_points, zone_contacts, zone_offsets_m
 
 NARROW_HALF_WIDTH_M = 2.0e-3
@@ -264,21 +264,32 @@ def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz
     """
     n = forces.size
     f = forces.copy()
+    change = np.empty(n)           # compression change of each wheel's points (m)
+    residual = np.empty(n)         # H(f) - f (N)
+    stiffness = np.empty(n)        # tangent contact stiffness of each wheel (N/m)
+    jacobian = np.empty((n, n))    # I + diag(k) C
     for _ in range(sweeps):
-        change = compliance @ (f - forces)
-        residual = -f
-        jacobian = np.eye(n)
-        stiffness = np.zeros(n)
-        for j in range(point_wheel.size):
-            w = point_wheel[j]
-            delta = point_compression[j] - change[w]
-            residual[w] += law_force(delta, law, hertz_G, linear_k)
-            stiffness[w] += law_stiffness(delta, law, hertz_G, linear_k)
         for i in range(n):
-            jacobian[i, :] += stiffness[i] * compliance[i, :]
-        f = f + solve_small(jacobian, residual)
-        if law == LAW_HERTZ:
-            f = np.maximum(f, 0.0)
+            total = 0.0
+            for j in range(n):
+                total += compliance[i, j] * (f[j] - forces[j])
+            change[i] = total
+            residual[i] = -f[i]
+            stiffness[i] = 0.0
+        for p in range(point_wheel.size):
+            w = point_wheel[p]
+            force, k = law_force_and_stiffness(point_compression[p] - change[w], law, hertz_G, linear_k)
+            residual[w] += force
+            stiffness[w] += k
+        for i in range(n):
+            for j in range(n):
+                jacobian[i, j] = stiffness[i] * compliance[i, j]
+            jacobian[i, i] += 1.0
+        step = solve_small(jacobian, residual)
+        for i in range(n):
+            f[i] += step[i]
+            if law == LAW_HERTZ and f[i] < 0.0:
+                f[i] = 0.0
     return f
 
 

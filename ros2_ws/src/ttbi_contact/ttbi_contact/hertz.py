@@ -39,18 +39,21 @@ LAW_LINEAR = 1
 
 
 @njit(cache=True)
-def law_force(compression_m, law, G, linear_k):
-    """Force (N) of one contact spring at compression delta (m): Hertz (delta/G)^1.5 for
-    delta > 0, else 0 (LAW_HERTZ); k delta, bilateral (LAW_LINEAR, the benchmark spring)."""
+def law_force_and_stiffness(compression_m, law, G, linear_k):
+    """(force N, tangent stiffness dF/d(delta) N/m) of one contact spring at compression
+    delta (m). Hertz: F = (delta/G)^1.5 and dF/d(delta) = 1.5 (delta/G)^0.5 / G for delta > 0,
+    both 0 off the rail (LAW_HERTZ), from one square root; linear: (k delta, k), bilateral."""
     if law == LAW_HERTZ:
-        return (compression_m / G) ** 1.5 if compression_m > 0.0 else 0.0
-    return linear_k * compression_m
+        if compression_m <= 0.0:
+            return 0.0, 0.0
+        ratio = compression_m / G
+        root = np.sqrt(ratio)
+        return ratio * root, 1.5 * root / G
+    return linear_k * compression_m, linear_k
 
 
 @njit(cache=True)
-def law_stiffness(compression_m, law, G, linear_k):
-    """Tangent stiffness dF/d(delta) (N/m) at compression delta (m): 1.5 delta^0.5 / G^1.5
-    for Hertz (0 off the rail), k for the linear spring."""
-    if law == LAW_HERTZ:
-        return 1.5 * np.sqrt(compression_m) / G ** 1.5 if compression_m > 0.0 else 0.0
-    return linear_k
+def law_force(compression_m, law, G, linear_k):
+    """Force (N) of one contact spring at compression delta (m): Hertz (delta/G)^1.5 for
+    delta > 0, else 0 (LAW_HERTZ); k delta, bilateral (LAW_LINEAR, the benchmark spring)."""
+    return law_force_and_stiffness(compression_m, law, G, linear_k)[0]

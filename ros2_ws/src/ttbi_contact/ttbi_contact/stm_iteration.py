@@ -58,10 +58,9 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
     forces = forces.copy()
     # Wheel compliance C = D + B^T G B (m/N) at the contact points the step starts with.
     B = np.zeros((n_w, n_i))
-    for w in range(n_w):
-        sel = point_wheel == w
+    for j in range(point_x.size):            # row w: the loads of a unit force on wheel w
         if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                           point_x[sel], point_share[sel], -1.0, B[w]):
+                           point_x[j:j + 1], point_share[j:j + 1], -1.0, B[point_wheel[j]]):
             return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share, forces)
     compliance = D + B @ G @ B.T
     counts = np.bincount(point_wheel, minlength=n_w)
