@@ -5,7 +5,7 @@ scripts/setup.sh compiles the kernels into the cache once by running the default
 call and misses the coordinator's call timeout (5 s). That holds only if every scenario calls
 each kernel with the argument types of the default one (dtype, dimensions, memory layout): a
 kernel met with new types is compiled on first use. In CI a 1x1 vehicle matrix (C order) after
-the default train's 10x10 ones (Fortran order) did exactly that, inside the twin's first step.
+the default train's 30x30 one (Fortran order) did exactly that, inside the twin's first step.
 
 The test runs the warm-up in one fresh interpreter (from the cache when setup has run it),
 then each other bundled scenario (static start, coarse and fine steps) in a second one that
