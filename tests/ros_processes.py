@@ -11,7 +11,7 @@ import signal
 import subprocess
 from pathlib import Path
 
-from workspace import python_path
+from workspace import child_env
 
 
 class DomainIds:
@@ -40,12 +40,8 @@ class DomainIds:
 
 
 def ros_env(domain_id: int) -> dict:
-    env = dict(os.environ)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["PYTHONUNBUFFERED"] = "1"
-    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
-    return env
+    return child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(domain_id),
+                     PYTHONUNBUFFERED="1")
 
 
 class Processes:

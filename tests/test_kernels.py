@@ -14,11 +14,10 @@ packages from the nodes' paths (tests/workspace.py).
 """
 
 import json
-import os
 import subprocess
 import sys
 
-from workspace import python_path
+from workspace import child_env
 
 STEP_OTHER_SCENARIOS = r"""
 import json
@@ -47,9 +46,8 @@ print(json.dumps(compiled))
 
 
 def run_python(args):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))      # the nodes' import paths
-    done = subprocess.run([sys.executable, *args], env=env, capture_output=True, text=True, timeout=900)
+    done = subprocess.run([sys.executable, *args], env=child_env(),     # the nodes' import paths
+                          capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     return done.stdout
 

@@ -23,7 +23,7 @@ from ttbi_record.bagfile import (BagNotFoundError, NotAnMcapError, TruncatedBagE
                                  match_topics, open_bag)
 from ttbi_record.signals import en1990_cutoff_hz, en1990_gain
 
-from workspace import python_path
+from workspace import child_env
 
 REPO = Path(__file__).resolve().parents[1]
 FS = 1000.0
@@ -35,11 +35,8 @@ BODY = ("/ttbi/vehicle/car1/body_accel", 0.3, 1.25)
 
 
 def env() -> dict:
-    e = dict(os.environ)
-    e["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    e["ROS_DOMAIN_ID"] = str(60 + os.getpid() % 20)       # nothing is published; own domain anyway
-    e["PYTHONPATH"] = python_path(e.get("PYTHONPATH", ""))
-    return e
+    # nothing is published; own domain anyway
+    return child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(60 + os.getpid() % 20))
 
 
 def tool(name: str, *args) -> subprocess.CompletedProcess:

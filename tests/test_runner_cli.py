@@ -1,7 +1,6 @@
 """The in-process runner as a user runs it: the command line, its outputs, Ctrl-C, bad input."""
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -17,7 +16,7 @@ from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 
-from workspace import python_path
+from workspace import child_env
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -26,10 +25,8 @@ SUMMARY_KEYS = ["static_wheel_load_N", "max_wheel_rail_force_N", "min_wheel_rail
 
 
 def cli(*args, **kwargs):
-    env = dict(os.environ)
-    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
     return subprocess.run([sys.executable, "-m", "ttbi_contact.runner", *args], capture_output=True, text=True,
-                          env=env, timeout=600, **kwargs)
+                          env=child_env(), timeout=600, **kwargs)
 
 
 def read_bag(folder):
@@ -112,10 +109,8 @@ def test_default_scenario_bag_has_interface_force_and_every_car(tmp_path):
 
 def test_ctrl_c_leaves_a_finalised_bag_and_an_incomplete_summary(tmp_path):
     out = tmp_path / "interrupted"
-    env = dict(os.environ)
-    env["PYTHONPATH"] = python_path(env.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-m", "ttbi_contact.runner", "--output", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=child_env())
     deadline = time.time() + 60
     while time.time() < deadline and not (out / "bag").exists():
         time.sleep(0.1)

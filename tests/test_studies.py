@@ -27,7 +27,7 @@ from ttbi_studies.paths import PathError, parse_path, set_path
 from ttbi_studies.spec import load_sweep, range_values
 from ttbi_studies.store import read_table
 
-from workspace import python_path
+from workspace import child_env
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.exit_length_m": 30.0,
@@ -35,8 +35,7 @@ SHORT = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.ex
 
 
 def _env() -> dict:
-    env = dict(os.environ, PYTHONPATH=python_path(), PYTHONUNBUFFERED="1")
-    return env
+    return child_env(PYTHONUNBUFFERED="1")
 
 
 def _write_sweep(folder: Path, name: str, **content) -> Path:

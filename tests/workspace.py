@@ -30,9 +30,12 @@ def package_dirs() -> list:
     return dirs
 
 
-def python_path(existing: str | None = None) -> str:
-    """PYTHONPATH for a child process: the package build folders first, then ``existing``
-    (default: this process's PYTHONPATH) without repeating them."""
-    existing = os.environ.get("PYTHONPATH", "") if existing is None else existing
+def child_env(**overrides: str) -> dict:
+    """The environment for a child process: this process's, with the package build folders first
+    on PYTHONPATH (without repeating them), and ``overrides`` on top."""
+    env = dict(os.environ)
     dirs = package_dirs()
-    return os.pathsep.join(dirs + [p for p in existing.split(os.pathsep) if p and p not in dirs])
+    env["PYTHONPATH"] = os.pathsep.join(dirs + [p for p in env.get("PYTHONPATH", "").split(os.pathsep)
+                                                if p and p not in dirs])
+    env.update(overrides)
+    return env
