@@ -161,7 +161,7 @@ kernel_hash="$(
     cd "$WS/src" && {
         "$VENV/bin/python" -c "import sys, numba, numpy; print(sys.version, numba.__version__, numpy.__version__)"
         echo "$NUMBA_CACHE_DIR"
-        grep -rl --include='*.py' 'njit' . | sort | xargs sha256sum
+        grep -rlE --include='*.py' 'njit|REORDER_SUMS' . | sort | xargs sha256sum
     } | sha256sum | cut -d' ' -f1
 )" || fail "hashing the numba kernel modules"
 KERNEL_STAMP="$NUMBA_CACHE_DIR/.ttbi-kernels.sha256"

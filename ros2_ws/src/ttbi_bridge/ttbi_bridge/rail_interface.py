@@ -34,7 +34,7 @@ class RailInterface:
         # The interface's DOFs, and its elements: start x (m), length (m), shear parameter, local
         # DOF indices (-1: fixed); each sample's local DOF indices and shape functions.
         (self.dofs, self.element_x0_m, self.element_length_m, self.element_phi, self.element_local,
-         self.sample_local, self.sample_N) = _interface_tables(line.node_x, line.lengths, line.phi,
+         self.sample_local, self.sample_N) = interface_tables(line.node_x, line.lengths, line.phi,
                                                                line.element_dofs, samples, points)
         self.line_start_m = line.start_m
         self.line_end_m = line.end_m
@@ -58,27 +58,42 @@ class RailInterface:
 
 
 @njit(cache=True)
+def point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end, x,
+                       local_dofs, per_newton):
+    """Consistent nodal loads of a unit downward point force at x (m): the interface DOFs it
+    loads into ``local_dofs`` (4,; -1: a fixed DOF) and the load on each per newton (N/N or
+    N m/N, downward positive: the shape functions) into ``per_newton`` (4,). Returns 1 for a
+    force on the interface elements, 0 for one off the rail line (it carries nothing), -1 for
+    one on the rail line but outside the interface elements."""
+    if x < line_start or x > line_end:
+        return 0
+    e = np.searchsorted(element_x0, x, side="right") - 1
+    if e < 0 or e > element_x0.size - 1 or x > element_x0[e] + element_length[e] * (1.0 + 1e-12):
+        return -1
+    shape_functions_at((x - element_x0[e]) / element_length[e], element_length[e], element_phi[e], per_newton)
+    for m in range(4):
+        local_dofs[m] = element_local[e, m]
+    return 1
+
+
+@njit(cache=True)
 def add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
                     positions, forces_down, sign, loads):
     """Add the consistent nodal loads of downward point forces at x (m) to ``loads`` (over the
     interface DOFs), times ``sign`` (1: the upward nodal loads of the equations of motion);
     returns the number of forces on the rail line but outside the interface elements."""
     N = np.empty(4)
+    local = np.empty(4, dtype=np.int64)
     outside = 0
-    last = element_x0.size - 1
     for p in range(positions.size):
-        x = positions[p]
-        if x < line_start or x > line_end:
-            continue
-        e = np.searchsorted(element_x0, x, side="right") - 1
-        if e < 0 or e > last or x > element_x0[e] + element_length[e] * (1.0 + 1e-12):
+        found = point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                                   positions[p], local, N)
+        if found < 0:
             outside += 1
-            continue
-        shape_functions_at((x - element_x0[e]) / element_length[e], element_length[e], element_phi[e], N)
-        for m in range(4):
-            d = element_local[e, m]
-            if d >= 0:
-                loads[d] -= sign * N[m] * forces_down[p]
+        elif found > 0:
+            for m in range(4):
+                if local[m] >= 0:
+                    loads[local[m]] -= sign * N[m] * forces_down[p]
     return outside
 
 
@@ -100,7 +115,7 @@ def _element_of(node_x, x):
 
 
 @njit(cache=True)
-def _interface_tables(node_x, lengths, phi, element_dofs, samples, points):
+def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
     """The interface of :class:`RailInterface`: its DOFs (sorted global indices), its elements'
     start x, length and shear parameter, their local DOF indices (-1: fixed), and for every
     sample the local DOF indices and shape functions (0 off the line or on a fixed DOF)."""

@@ -335,16 +335,41 @@ class TrackBridgeModel:
         last_key, last_block = self._last_interface_flexibility
         if key == last_key:
             return last_block
+        full = self.rail_flexibility(dt)
+        pos = self._rail_dof_position[dofs]
+        if pos.min(initial=0) < 0:
+            raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
+        block = square_block(full, pos)
+        self._last_interface_flexibility = (key, block)
+        return block
+
+    def rail_flexibility(self, dt: float) -> np.ndarray:
+        """K_eff^-1 (step size dt) over all rail DOFs, in the order of ``rail_dof_position``
+        (m/N, rad/N, ...): one banded solve per rail DOF, computed once per dt."""
         full = self._rail_flexibility.get(dt)
         if full is None:
             full = self.integrator.effective_solver(dt).inverse_block(self._rail_dofs)
             self._rail_flexibility[dt] = full
-        pos = self._rail_dof_position[dofs]
-        if pos.min(initial=0) < 0:
-            raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
-        block = _square_block(full, pos)
-        self._last_interface_flexibility = (key, block)
-        return block
+        return full
+
+    def compiled_step_inputs(self, dt: float) -> tuple:
+        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step): the
+        integrator's matrices, predictor coefficients and factor, the rail flexibility with
+        each global DOF's row in it (-1: not a rail DOF), and the rail line's tables."""
+        line = self.rail_line
+        matrices, coefficients, factor = self.integrator.kernel_inputs(dt)
+        return (matrices, coefficients, factor, self.integrator.beta, self.integrator.gamma,
+                self.rail_flexibility(dt), self._rail_dof_position.astype(np.int64), line.node_x, line.lengths,
+                line.phi, line.element_dofs.astype(np.int64), line.start_m, line.end_m)
+
+    def committed_state(self) -> tuple:
+        """(u, v, a) of the committed state, for a compiled step (ttbi_contact.compiled_step)."""
+        s = self.integrator.state
+        return s.u, s.v, s.a
+
+    def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        """Keep the state a compiled step committed (ttbi_contact.compiled_step)."""
+        self.integrator.set_committed_state(u, v, a)
 
     def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None:
         """Complete step n -> n+1 under the converged loads on ``interface_dofs`` and keep it."""
@@ -367,7 +392,7 @@ class TrackBridgeModel:
 
 
 @njit(cache=True)
-def _square_block(matrix, index):
+def square_block(matrix, index):
     """matrix[index][:, index] (the same as numpy's fancy indexing, without its overhead)."""
     n = index.size
     out = np.empty((n, n))

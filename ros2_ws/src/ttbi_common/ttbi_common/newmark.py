@@ -22,6 +22,8 @@ import scipy.linalg
 import scipy.sparse as sp
 from numba import njit
 
+from .kernel_flags import REORDER_SUMS
+
 
 def newmark_parameters(scenario: dict) -> tuple:
     """(beta, gamma) from the scenario's ``solver`` section (default 1/4, 1/2), checked for
@@ -158,7 +160,7 @@ class _DenseInverse:
     def __init__(self, matrix: np.ndarray):
         factor = scipy.linalg.cho_factor(np.asarray(matrix, dtype=float))
         # C order whatever the size (LAPACK returns Fortran order, a 1x1 array counts as C):
-        # one memory layout, so _dense_step is compiled for one argument type (warm_kernels).
+        # one memory layout, so dense_step is compiled for one argument type (warm_kernels).
         self._inverse = np.ascontiguousarray(scipy.linalg.cho_solve(factor, np.eye(matrix.shape[0])))
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -166,7 +168,7 @@ class _DenseInverse:
 
     @property
     def kernel_factor(self) -> tuple:
-        """The inverse as the compiled steps take it (see _dense_step)."""
+        """The inverse as the compiled steps take it (see dense_step)."""
         return (self._inverse,)
 
 
@@ -254,6 +256,20 @@ class NewmarkIntegrator:
         return np.array([1.0 / (b * dt * dt), 1.0 / (b * dt), 1.0 / (2.0 * b) - 1.0,
                          g / (b * dt), g / b - 1.0, dt * (g / (2.0 * b) - 1.0)])
 
+    def kernel_inputs(self, dt: float) -> tuple:
+        """Everything a compiled step of size dt (s) needs besides the state and the loads, in
+        the order :func:`sparse_step` / :func:`dense_step` take it: the matrices M and C, the
+        predictor coefficients, and the factor of K_eff (ttbi_contact.compiled_step)."""
+        coefficients = self._coefficients.get(dt)
+        if coefficients is None:
+            coefficients = self._coefficients[dt] = self.predictor_coefficients(dt)
+        return self._kernel_matrices, coefficients, self.effective_solver(dt).kernel_factor
+
+    def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        """Make (u, v, a) the committed state: a step completed by a compiled step outside
+        this class (ttbi_contact.compiled_step), with the same kernels as :meth:`commit_step`."""
+        self.state = NewmarkState(u, v, a)
+
     def step_displacement(self, dt: float, constant_load: np.ndarray | None, dofs: np.ndarray,
                           loads: np.ndarray) -> np.ndarray:
         """u_{n+1} of a step of size dt from the committed state under the load vector
@@ -272,7 +288,7 @@ class NewmarkIntegrator:
         ready = cached_dt == dt and cached_state is s
         if not ready:
             predictor = np.empty(self.n)
-        u_next = (_sparse_step if self.sparse else _dense_step)(
+        u_next = (sparse_step if self.sparse else dense_step)(
             *self._kernel_matrices, s.u, s.v, s.a, coefficients, predictor, ready, *solver.kernel_factor,
             _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
             np.ascontiguousarray(loads, dtype=float))
@@ -284,7 +300,7 @@ class NewmarkIntegrator:
         committed state (velocity and acceleration by Newmark's update formulas)."""
         s = self.state
         u_next = self.step_displacement(dt, constant_load, dofs, loads)
-        v_next, a_next = _newmark_update(s.u, s.v, s.a, u_next, self.beta, self.gamma, dt)
+        v_next, a_next = newmark_update(s.u, s.v, s.a, u_next, self.beta, self.gamma, dt)
         self.state = NewmarkState(u_next, v_next, a_next)
 
 
@@ -328,7 +344,7 @@ def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=REORDER_SUMS)
 def _dense_pair_predictor(M, C, u, v, a, m_u, m_v, m_a, c_u, c_v, c_a, out):
     """out = M (m_u u + m_v v + m_a a) + C (c_u u + c_v v + c_a a) for dense M, C."""
     n = out.size
@@ -351,7 +367,7 @@ def _add_loads(rhs, constant, dofs, values):
 
 
 @njit(cache=True)
-def _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
+def sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
                  ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, constant, dofs,
                  values):
     """u_{n+1} = K_eff^-1 (predictor + constant + E values) for sparse M, C and the banded
@@ -364,8 +380,8 @@ def _sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v,
                          constant, dofs, values)
 
 
-@njit(cache=True)
-def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values):
+@njit(cache=True, fastmath=REORDER_SUMS)
+def dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values):
     """u_{n+1} = K_eff^-1 (predictor + constant + E values) with dense M, C and K_eff^-1; the
     predictor load is computed into ``predictor`` unless ``ready``."""
     if not ready:
@@ -384,7 +400,7 @@ def _dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant
 
 
 @njit(cache=True)
-def _newmark_update(u, v, a, u_next, beta, gamma, dt):
+def newmark_update(u, v, a, u_next, beta, gamma, dt):
     """Newmark's update formulas (Bathe, Table 9.3):
     a_{n+1} = (u_{n+1} - u_n) / (beta dt^2) - v_n / (beta dt) - (1 / (2 beta) - 1) a_n,
     v_{n+1} = v_n + dt ((1 - gamma) a_n + gamma a_{n+1})."""

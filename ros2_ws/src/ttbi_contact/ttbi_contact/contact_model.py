@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ttbi_common.kernel_flags import REORDER_SUMS
 from ttbi_common.scenario import check_keys, get_choice, get_number, get_section
 
 from .hertz import (LAW_HERTZ, LAW_LINEAR, TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force,
@@ -249,7 +250,7 @@ def evaluate_zones(bounds, xi, single, wheel_x, wheel_disp, surface, radius, law
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=REORDER_SUMS)
 def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz_G, linear_k, sweeps):
     """Next STM iterate of the wheel forces (N) from an evaluation made under ``forces``
     (stm.py, module doc).
@@ -293,7 +294,7 @@ def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz
     return f
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=REORDER_SUMS)
 def solve_small(matrix, rhs):
     """x = matrix^-1 rhs for a small dense matrix (one row per wheel) by Gaussian elimination
     with partial pivoting; ``matrix`` and ``rhs`` are overwritten. For a dozen unknowns this is

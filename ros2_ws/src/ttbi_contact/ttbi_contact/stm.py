@@ -53,6 +53,7 @@ import numpy as np
 from ttbi_common.newmark import newmark_parameters
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
+from .compiled_step import NOT_RAIL_DOFS, compiled_step
 from .contact_model import ContactState, WheelRailContact
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
@@ -139,6 +140,12 @@ class StaggeredTimeMarching:
         self.static_loads_N = None
         self.force_scale_N = 1.0
         self.state: ContactState | None = None
+        # The whole step as one compiled call when both subsystems are this process's models
+        # (compiled_step.py; False: always through the subsystems' methods, as for ROS proxies).
+        self.use_compiled_step = True
+        self._compiled = {}
+        self._last_interface = {}        # step size -> (interface DOFs, G) of the last compiled step
+        self._no_interface = (np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
 
     # ------------------------------------------------------------------ static start
     def static_start(self, t0: float = 0.0) -> ContactState:
@@ -218,6 +225,43 @@ class StaggeredTimeMarching:
         f_pred = 2.0 * f_n - self._history[1]
         return np.maximum(f_pred, 0.0) if self.contact.kind == "hertz" else f_pred
 
+    def _compiled_inputs(self, dt: float):
+        """(vehicle, track) inputs of the compiled step for step size dt, or None when a
+        subsystem is not a model of this process (a ROS 2 proxy) or ``use_compiled_step`` is off."""
+        if not self.use_compiled_step:
+            return None
+        inputs = self._compiled.get(dt)
+        if inputs is None:
+            local = (hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs"))
+            vehicle = self.vehicle.compiled_step_inputs(dt) if local else None
+            inputs = (vehicle, self.track.compiled_step_inputs(dt)) if vehicle is not None else False
+            self._compiled[dt] = inputs
+        return inputs or None
+
+    def _method_step(self, step, dt, zones, x_w, irregularity, forces, point_x, point_wheel, shares, tol):
+        """The step through the subsystems' methods (module doc): tentative steps under the
+        predicted forces, the compiled iteration on their affine responses, then both commits."""
+        load = forces[point_wheel] * shares
+        rail = self.track.rail_interface(zones.samples, point_x)
+        b_pred = rail.load_vector(point_x, load)
+        y_pred, q_pred = self._predictions(step, dt, forces, rail.dofs, b_pred)
+        D = self.vehicle.wheel_flexibility_m_per_N(dt)
+        G = self.track.interface_flexibility(dt, rail.dofs)
+        c = self.contact
+        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, new_share, residual) = iterate_step(
+            zones.bounds, zones.xi, zones.single, x_w, irregularity,
+            rail.sample_local, rail.sample_N, rail.element_x0_m, rail.element_length_m, rail.element_phi,
+            rail.element_local, rail.line_start_m, rail.line_end_m,
+            y_pred, forces.copy(), D, q_pred, b_pred, G,
+            c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
+            forces, point_x, point_wheel, shares,
+            tol, self.solver.max_iterations, NEWTON_SWEEPS)
+        if iterations > 0:
+            # Step 3: both subsystems complete the step under the converged forces.
+            self.vehicle.commit(step, dt, forces)
+            self.track.commit(step, dt, rail.dofs, b)
+        return iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual
+
     # ------------------------------------------------------------------ one step
     def step(self, step: int, t_next: float, dt: float):
         """Converged step to t_next = t_n + dt; returns (ContactState, iterations)."""
@@ -239,29 +283,31 @@ class StaggeredTimeMarching:
         points = self.state
         point_x = points.point_x_m + self.vehicle.speed_mps * dt
         shares = points.shares()
-        load = forces[points.point_wheel] * shares
-        # Step 2 for the predicted forces, then the same responses for any forces as affine maps.
-        rail = self.track.rail_interface(samples, point_x)
-        b_pred = rail.load_vector(point_x, load)
-        y_pred, q_pred = self._predictions(step, dt, forces, rail.dofs, b_pred)
-        f_pred = forces.copy()
-        D = self.vehicle.wheel_flexibility_m_per_N(dt)
-        G = self.track.interface_flexibility(dt, rail.dofs)
         c = self.contact
-        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, new_share, residual) = iterate_step(
-            zones.bounds, zones.xi, zones.single, x_w, irregularity,
-            rail.sample_local, rail.sample_N, rail.element_x0_m, rail.element_length_m, rail.element_phi,
-            rail.element_local, rail.line_start_m, rail.line_end_m,
-            y_pred, f_pred, D, q_pred, b_pred, G,
-            c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
-            forces, point_x, points.point_wheel, shares,
-            tol, self.solver.max_iterations, NEWTON_SWEEPS)
+        compiled = self._compiled_inputs(dt)
+        if compiled is not None:
+            # Both subsystems are this process's models: the whole step in one compiled call.
+            last_dofs, last_G = self._last_interface.get(dt, self._no_interface)
+            (iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual,
+             vu, vv, va, tu, tv, ta, dofs, G) = compiled_step(
+                compiled[0], *self.vehicle.committed_state(), compiled[1], *self.track.committed_state(), dt,
+                zones.bounds, zones.xi, zones.single, x_w, samples, irregularity,
+                c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
+                forces, point_x, points.point_wheel, shares, tol, self.solver.max_iterations, NEWTON_SWEEPS,
+                last_dofs, last_G)
+            self._last_interface[dt] = (dofs, G)
+            if iterations > 0:
+                self.vehicle.set_committed_state(vu, vv, va)
+                self.track.set_committed_state(tu, tv, ta)
+        else:
+            iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual = \
+                self._method_step(step, dt, zones, x_w, irregularity, forces, point_x, points.point_wheel, shares,
+                                  tol)
         if iterations == OUTSIDE_INTERFACE:
             raise ValueError(f"step {step}: a contact force lies outside the rail elements of its detection zones")
+        if iterations == NOT_RAIL_DOFS:
+            raise ValueError(f"step {step}: the rail interface holds DOFs that are not rail DOFs")
         if iterations > 0:
-            # Step 3: both subsystems complete the step under the converged forces.
-            self.vehicle.commit(step, dt, forces)
-            self.track.commit(step, dt, rail.dofs, b)
             self._history = (dt, self.state.wheel_force_N)
             self.state = ContactState(forces, new_x, new_force, new_wheel, new_compression, new_share)
             return self.state, int(iterations)

@@ -22,7 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ttbi_bridge.rail_interface import add_point_loads, rail_displacement_into
+from ttbi_bridge.rail_interface import add_point_loads, point_load_entries, rail_displacement_into
+from ttbi_common.kernel_flags import REORDER_SUMS
 
 from .contact_model import evaluate_zones, newton_forces
 
@@ -56,13 +57,10 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
     n_s = irregularity.size
     cap = n_s + n_w
     forces = forces.copy()
-    # Wheel compliance C = D + B^T G B (m/N) at the contact points the step starts with.
-    B = np.zeros((n_w, n_i))
-    for j in range(point_x.size):            # row w: the loads of a unit force on wheel w
-        if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                           point_x[j:j + 1], point_share[j:j + 1], -1.0, B[point_wheel[j]]):
-            return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share, forces)
-    compliance = D + B @ G @ B.T
+    compliance = _wheel_compliance(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                                   point_x, point_wheel, point_share, D, G)
+    if compliance.shape[0] == 0:
+        return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share, forces)
     counts = np.bincount(point_wheel, minlength=n_w)
     surface = np.empty(n_s)
     out_x, out_c, out_f = np.empty(cap), np.empty(cap), np.empty(cap)
@@ -77,8 +75,8 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
             if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
                                point_x, forces[point_wheel] * point_share, 1.0, b):
                 return (OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x, point_share, forces)
-            y = y_pred + D @ (forces - f_pred)
-            q = q_pred + G @ (b - b_pred)
+            y = _affine(y_pred, D, forces, f_pred)
+            q = _affine(q_pred, G, b, b_pred)
         rail_displacement_into(sample_local, sample_N, q, surface)
         surface += irregularity
         n_p = evaluate_zones(bounds, xi, single, wheel_x, y, surface, radius, law, hertz_G, linear_k,
@@ -102,3 +100,51 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
         point_share = share
         counts = new_counts
     return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, point_share, residual)
+
+
+@njit(cache=True, fastmath=REORDER_SUMS)
+def _wheel_compliance(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                      point_x, point_wheel, point_share, D, G):
+    """C = D + B^T G B (m/N) for contact points at x (m) carrying ``point_share`` of their
+    wheel's force: row w of B holds the nodal loads of a unit force on wheel w, at most four
+    per point (rail_interface.point_load_entries), so the sum runs over those non-zeros only.
+    Returns an empty matrix if a point lies outside the interface elements."""
+    n_p = point_x.size
+    n_i = G.shape[0]
+    dof = np.empty((n_p, 4), dtype=np.int64)
+    load = np.empty((n_p, 4))
+    for j in range(n_p):
+        found = point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end,
+                                   point_x[j], dof[j], load[j])
+        if found < 0:
+            return np.empty((0, 0))
+        for m in range(4):
+            if found == 0 or dof[j, m] < 0:      # off the line or a fixed DOF: no load
+                dof[j, m] = 0
+                load[j, m] = 0.0
+            load[j, m] *= point_share[j]
+    compliance = D.copy()
+    row = np.empty(n_i)
+    for p in range(n_p):
+        for i in range(n_i):                      # row = (B_p G): point p's loads times G
+            row[i] = (load[p, 0] * G[dof[p, 0], i] + load[p, 1] * G[dof[p, 1], i]
+                      + load[p, 2] * G[dof[p, 2], i] + load[p, 3] * G[dof[p, 3], i])
+        for r in range(n_p):
+            compliance[point_wheel[p], point_wheel[r]] += (row[dof[r, 0]] * load[r, 0] + row[dof[r, 1]] * load[r, 1]
+                                                         + row[dof[r, 2]] * load[r, 2] + row[dof[r, 3]] * load[r, 3])
+    return compliance
+
+
+@njit(cache=True, fastmath=REORDER_SUMS)
+def _affine(base, matrix, new, old):
+    """base + matrix (new - old): a condensed response (stm.py module doc), as loops (for a
+    few dozen unknowns a BLAS call costs more than the arithmetic)."""
+    n = base.size
+    delta = new - old
+    out = np.empty(n)
+    for i in range(n):
+        total = base[i]
+        for j in range(delta.size):
+            total += matrix[i, j] * delta[j]
+        out[i] = total
+    return out

@@ -7,7 +7,8 @@ fresh machine that takes about half a minute on this 2-core VM. A node of the tw
 them inside its first service call would miss the coordinator's call timeout, and the first
 case of a study would carry the cost, so setup compiles them here: it runs the code paths that
 use them (static start, coarse steps, then fine steps with wide detection zones over the RSSI
-of the default scenario, the figure-6 contact path) with the argument types of the real runs;
+of the default scenario, once as one compiled call per step and once through the subsystems'
+methods, and the figure-6 contact path) with the argument types of the real runs;
 the twin's nodes call the same functions with the same types. The cache lives in
 ``NUMBA_CACHE_DIR`` (scripts/env.sh: ``.venv/numba-cache``).
 """
@@ -24,10 +25,22 @@ def warm() -> int:
     """Run the kernels' code paths once; returns the number of steps taken."""
     from .multipoint import actual_centre_path
     from .irregularity import RSSI
+
+    steps = 0
+    for compiled in (True, False):      # the in-process step (compiled_step.py), the twin's method path
+        steps += _default_steps_into_the_rssi(compiled)
+    rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
+    actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
+    return steps
+
+
+def _default_steps_into_the_rssi(compiled: bool) -> int:
+    """Steps of the default scenario until five of them had a wheel on a wide detection zone."""
     from .simulation import load_simulation
 
     sim = load_simulation(None)
     stm = sim.stm
+    stm.use_compiled_step = compiled
     stm.static_start()
     t, step = 0.0, 0
     wide_steps = 0
@@ -42,8 +55,6 @@ def warm() -> int:
         if step > 2000:
             raise RuntimeError("warm_kernels: no wheel reached the default scenario's RSSI in 2000 steps")
     sim.track_bridge.sensor_readings(t)
-    rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
-    actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
     return step
 
 

@@ -149,6 +149,25 @@ class VehicleModel:
                 self._flexibility[dt] = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
         return self._flexibility[dt]
 
+    def compiled_step_inputs(self, dt: float) -> tuple | None:
+        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step): the
+        integrator's matrices, predictor coefficients and inverse, the gravity loads, the
+        wheel DOFs and the wheel flexibility D; None for a vehicle without DOFs."""
+        if self.integrator is None:
+            return None
+        matrices, coefficients, factor = self.integrator.kernel_inputs(dt)
+        return (matrices, coefficients, factor, self.integrator.beta, self.integrator.gamma, self.gravity,
+                self.wheel_dof.astype(np.int64), self.wheel_flexibility_m_per_N(dt))
+
+    def committed_state(self) -> tuple:
+        """(u, v, a) of the committed state, for a compiled step (ttbi_contact.compiled_step)."""
+        s = self.integrator.state
+        return s.u, s.v, s.a
+
+    def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        """Keep the state a compiled step committed (ttbi_contact.compiled_step)."""
+        self.integrator.set_committed_state(u, v, a)
+
     def commit(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> None:
         """Complete step n -> n+1 under the converged wheel forces (N) and keep that state."""
         if self.integrator is None:

@@ -1,0 +1,96 @@
+"""The compiled in-process step (ttbi_contact.compiled_step) equals the step through the
+subsystems' methods, which the twin takes with its ROS 2 proxies.
+
+Both run the same kernels in the same order, so they agree to round-off. The tests march two
+copies of a scenario side by side, one each way, through coarse steps and the fine steps over
+the RSSI where the wide detection zones and contact loss come in, and compare after
+every step. Tolerance: 1e-9 of the largest value (the only differences allowed are those of
+a different summation order in the compiled loops, ~1e-15).
+"""
+
+import numpy as np
+import pytest
+
+from ttbi_contact.simulation import fine_coarse_steps, load_simulation
+
+
+def _march_both(scenario, n_coarse_max):
+    """Yield (step, dt, compiled sim, method sim, compiled result, method result) per step."""
+    sims = []
+    for compiled in (True, False):
+        sim = load_simulation(scenario)
+        sim.stm.use_compiled_step = compiled
+        sim.stm.static_start()
+        sims.append(sim)
+    coarse = sims[0].solver.coarse_step_s
+    n_fine = int(round(coarse / sims[0].solver.fine_step_s))
+    n_coarse = min(int(round(sims[0].run.duration_s / coarse)), n_coarse_max)
+    fine = fine_coarse_steps(sims[0], n_coarse)
+    step = 0
+    for c in range(n_coarse):
+        sub = n_fine if fine[c] else 1
+        dt = coarse / sub
+        for s in range(sub):
+            step += 1
+            t = c * coarse + (s + 1) * dt
+            a = sims[0].stm.step(step, t, dt)
+            b = sims[1].stm.step(step, t, dt)
+            yield step, dt, sims[0], sims[1], a, b
+
+
+def _relative(a, b):
+    return np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(np.max(np.abs(b)), 1e-300)
+
+
+def test_the_default_scenario_takes_the_compiled_path_and_a_proxy_does_not():
+    sim = load_simulation(None)
+    dt = sim.solver.coarse_step_s
+    assert sim.stm._compiled_inputs(dt) is not None
+
+    class MethodsOnly:
+        """A subsystem seen only through its STM methods, as a ROS 2 proxy is."""
+
+        def __init__(self, model):
+            self._model = model
+
+        def __getattr__(self, name):
+            if name in ("compiled_step_inputs", "committed_state", "set_committed_state"):
+                raise AttributeError(name)
+            return getattr(self._model, name)
+
+    sim.stm.track = MethodsOnly(sim.track_bridge)
+    sim.stm._compiled.clear()
+    assert sim.stm._compiled_inputs(dt) is None
+
+
+def test_compiled_step_equals_the_method_step_through_the_rssi():
+    """Default scenario for 0.165 s: 300 coarse steps, then the first wheels' fine steps over the
+    RSSI on wide detection zones, where the leading wheel loses contact in the cavity."""
+    fine_steps = 0
+    lost = 0
+    for step, dt, sa, sb, (state_a, it_a), (state_b, it_b) in _march_both(None, 330):
+        assert it_a == it_b, f"step {step}: iterations {it_a} (compiled) and {it_b} (methods)"
+        assert _relative(state_a.wheel_force_N, state_b.wheel_force_N) <= 1e-9, f"step {step}"
+        np.testing.assert_array_equal(state_a.point_wheel, state_b.point_wheel)
+        assert np.max(np.abs(state_a.point_x_m - state_b.point_x_m)) <= 1e-12
+        for name in ("u", "v", "a"):
+            assert _relative(getattr(sa.track_bridge.integrator.state, name),
+                             getattr(sb.track_bridge.integrator.state, name)) <= 1e-9, f"step {step}: track {name}"
+            assert _relative(getattr(sa.vehicle.integrator.state, name),
+                             getattr(sb.vehicle.integrator.state, name)) <= 1e-9, f"step {step}: vehicle {name}"
+        fine_steps += dt < sa.solver.coarse_step_s
+        lost += int(np.min(state_a.wheel_force_N) == 0.0)
+    assert fine_steps >= 100, "the comparison did not reach the fine steps over the RSSI"
+    assert lost > 0, "no wheel lost contact in the comparison (the RSSI was not reached)"
+
+
+@pytest.mark.parametrize("scenario", ["sprung_mass_sinusoidal", "sprung_mass_biggs"])
+def test_compiled_step_equals_the_method_step_for_the_sprung_mass(scenario):
+    """A one-DOF vehicle on a bare Euler-Bernoulli beam: other argument shapes, same kernels."""
+    steps = 0
+    for step, dt, sa, sb, (state_a, it_a), (state_b, it_b) in _march_both(scenario, 400):
+        assert it_a == it_b
+        assert _relative(state_a.wheel_force_N, state_b.wheel_force_N) <= 1e-9, f"step {step}"
+        assert _relative(sa.track_bridge.integrator.state.u, sb.track_bridge.integrator.state.u) <= 1e-9
+        steps += 1
+    assert steps >= 100
