@@ -25,7 +25,9 @@ would return, to round-off (tests/test_stm_condensation.py), at the cost of a fe
 small matrix products instead of two solves and one exchange with each node per iteration.
 
 The subsystems are reached only through the methods below (``VehicleSubsystem`` and
-``TrackBridgeSubsystem``): an object in this process or a proxy for a ROS 2 node.
+``TrackBridgeSubsystem``): an object in this process or a proxy for a ROS 2 node. When both
+are this process's models, which also offer ``compiled_step_inputs``, the same step runs as one
+compiled call of the same kernels (compiled_step.py; ``use_compiled_step = False`` turns it off).
 
 The iteration solves F = H(F) on the wheel forces (H: the contact model's forces for the
 subsystems' responses to F) by Newton's method on the condensed responses. A unit force on
