@@ -242,6 +242,9 @@ class TrackBridgeModel:
         self.station_x = np.array(station_x)
         self._station_dof = np.array([index["bridge_w"][int(np.argmin(np.abs(bridge_x - x)))]
                                       for x in station_x])
+        # A station on a fixed DOF (a support) reads 0: any DOF times 0.
+        self._station_read = np.maximum(self._station_dof, 0)
+        self._station_free = (self._station_dof >= 0).astype(float)
 
     def _dead_load_state(self) -> None:
         """Static response to the track's self-weight, kept only for the interface force.
@@ -383,9 +386,8 @@ class TrackBridgeModel:
         ``t_s`` is the sample time; unused here, a remote (ROS) subsystem stamps its sensor
         messages with it."""
         s = self.integrator.state
-        d = self._station_dof
-        acc = np.where(d >= 0, s.a[np.maximum(d, 0)], 0.0)
-        disp = np.where(d >= 0, s.u[np.maximum(d, 0)], 0.0)
+        acc = s.a[self._station_read] * self._station_free
+        disp = s.u[self._station_read] * self._station_free
         deck = self.dead_interface_forces_N + self._deck_forces(s.u, s.v)
         return {"acc_mps2": acc, "disp_m": disp, "interface_forces_N": deck,
                 "interface_force_total_N": float(deck.sum())}

@@ -8,6 +8,9 @@ Python calls between its parts cost about as much again (BENCHMARKS.md). It call
 that the methods call, in the same order, so the two paths give the same numbers
 (tests/test_compiled_step.py):
 
+0. the wheel positions, detection zones (contact_model.zone_tables), irregularity at their
+   samples (irregularity.rail_profile_heights) and predicted forces, as the step's start in
+   StaggeredTimeMarching.step;
 1. the rail interface under the detection zones and contact points
    (ttbi_bridge.rail_interface.interface_tables) and its loads under the predicted forces
    (add_point_loads), as TrackBridgeModel.rail_interface and RailInterface.load_vector;
@@ -29,6 +32,9 @@ from ttbi_bridge.rail_interface import add_point_loads, interface_tables
 from ttbi_bridge.track_bridge_model import square_block
 from ttbi_common.newmark import dense_step, newmark_update, sparse_step
 
+from .contact_model import zone_tables
+from .hertz import LAW_HERTZ
+from .irregularity import rail_profile_heights
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
 NOT_RAIL_DOFS = -3      # an interface DOF that is not a rail DOF (a broken rail line table)
@@ -37,26 +43,44 @@ _NO_LOAD = np.zeros(0)
 
 
 @njit(cache=True)
-def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, track_v, track_a, dt,
-                  bounds, xi, single, wheel_x, samples, irregularity,
+def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, track_v, track_a, dt, t_next,
+                  wheel_x0, speed, zone_rules, profile,
                   law, radius, hertz_G, linear_k,
-                  forces, point_x, point_wheel, point_share, tolerance, max_iterations, newton_sweeps,
-                  last_dofs, last_G):
-    """Converged and committed step of size dt (s) from the committed states of both subsystems.
+                  last_forces, earlier_forces, extrapolate, last_point_x, point_wheel, point_share,
+                  tolerance, max_iterations, newton_sweeps, last_dofs, last_G):
+    """Converged and committed step of size dt (s) to t_next (s) from the committed states of
+    both subsystems.
 
     ``vehicle`` and ``track`` are the subsystems' ``compiled_step_inputs(dt)``; the states are
-    (u, v, a) of each integrator; the detection zones (bounds, xi, single, wheel x m, sample x m)
-    and the irregularity at the samples (m) come from the contact model and the rail profile; the
-    contact law and iteration parameters as for stm_iteration.iterate_step; ``forces`` are the
-    predicted wheel forces (N) at the contact points of the last step carried along (x m, wheel,
-    share). ``last_dofs`` and ``last_G`` are the interface DOFs and G of the previous call
-    (reused when the DOFs are the same).
+    (u, v, a) of each integrator. The wheels are at wheel_x0 + speed t (m, m/s:
+    VehicleModel.wheel_positions_m); ``zone_rules`` are WheelRailContact.zone_inputs, ``profile``
+    RailProfile.kernel_tables(); the contact law and iteration parameters as for
+    stm_iteration.iterate_step. The forces start from the last step's (N), extrapolated
+    linearly with the step before when ``extrapolate`` (StaggeredTimeMarching._predicted_forces),
+    at the last step's contact points carried along by speed dt (x m, wheel, share of the
+    wheel's force). ``last_dofs`` and ``last_G`` are the interface DOFs and G of the previous
+    call with this dt (reused when the DOFs are the same).
 
     Returns (iterations, forces N, point x m, point force N, point wheel, point compression m,
-    point share, residual N, vehicle (u, v, a), track (u, v, a), interface DOFs, G); iterations
-    is the number of evaluations, or NOT_CONVERGED, OUTSIDE_INTERFACE, NOT_RAIL_DOFS (the states
-    returned are then the unchanged ones).
+    point share, residual N, vehicle (u, v, a), track (u, v, a), interface DOFs, G, wheel x m);
+    iterations is the number of evaluations, or NOT_CONVERGED, OUTSIDE_INTERFACE, NOT_RAIL_DOFS
+    (the states returned are then the unchanged ones).
     """
+    # 0. Wheel positions, detection zones, irregularity, predicted forces (StaggeredTimeMarching.step).
+    wheel_x = wheel_x0 + speed * t_next
+    rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets = zone_rules
+    bounds, xi, single, samples = zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets,
+                                              wide_offsets)
+    irregularity = np.empty(samples.size)
+    rail_profile_heights(samples, profile, irregularity)
+    if extrapolate:
+        forces = 2.0 * last_forces - earlier_forces
+        if law == LAW_HERTZ:
+            forces = np.maximum(forces, 0.0)
+    else:
+        forces = last_forces.copy()
+    point_x = last_point_x + speed * dt
+
     (v_matrices, v_coefficients, v_factor, v_beta, v_gamma, gravity, wheel_dof, D) = vehicle
     (t_matrices, t_coefficients, t_factor, t_beta, t_gamma, rail_flexibility, rail_position, node_x, lengths,
      phi, element_dofs, line_start, line_end) = track
@@ -90,7 +114,7 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
         G = square_block(rail_flexibility, position) if failed == 0 else last_G
     if failed != 0:
         return (failed, forces, point_x, forces, point_wheel, point_x, point_share, forces,
-                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, last_dofs, last_G)
+                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, last_dofs, last_G, wheel_x)
 
     # 3. Both tentative steps under the predicted forces (predictor loads kept for step 5).
     v_predictor = np.empty(vehicle_u.size)
@@ -111,7 +135,7 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
         tolerance, max_iterations, newton_sweeps)
     if iterations <= 0:
         return (iterations, converged, new_x, new_force, new_wheel, new_compression, new_share, residual,
-                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, dofs, G)
+                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, dofs, G, wheel_x)
 
     # 5. Both commits under the converged forces.
     vu = dense_step(M, C, vehicle_u, vehicle_v, vehicle_a, v_coefficients, v_predictor, True, inverse, gravity,
@@ -122,4 +146,4 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
                      inverse_diagonal_reversed, _NO_LOAD, dofs, b)
     tv, ta = newmark_update(track_u, track_v, track_a, tu, t_beta, t_gamma, dt)
     return (iterations, converged, new_x, new_force, new_wheel, new_compression, new_share, residual,
-            vu, vv, va, tu, tv, ta, dofs, G)
+            vu, vv, va, tu, tv, ta, dofs, G, wheel_x)

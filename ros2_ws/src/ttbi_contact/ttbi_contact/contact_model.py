@@ -110,6 +110,7 @@ class WheelRailContact:
             self.wide_half_width_m = float(np.sqrt(2.0 * radius_m * (a_max + 0.5e-3)) + 2.0e-3)
             self._narrow = zone_offsets_m(NARROW_HALF_WIDTH_M, NARROW_SPACING_M)
             self._wide = zone_offsets_m(self.wide_half_width_m, params.detection_spacing_m)
+        self._zone_inputs = None
 
     # ------------------------------------------------------------------ zones
     def near_rssi(self, wheel_x_m: np.ndarray) -> np.ndarray:
@@ -120,11 +121,18 @@ class WheelRailContact:
         """Every wheel's detection zone at positions x_w (m); fixed for one time step: the wide
         zone where it overlaps an RSSI, the narrow one elsewhere (module doc)."""
         wheel_x_m = np.ascontiguousarray(wheel_x_m, dtype=float)
-        extents = self.rssi_extents if self.radius_m is not None else np.zeros((0, 2))
-        bounds, xi, single, samples = _zone_tables(wheel_x_m, np.ascontiguousarray(extents[:, 0]),
-                                                   np.ascontiguousarray(extents[:, 1]), self.wide_half_width_m,
-                                                   self._narrow, self._wide)
+        bounds, xi, single, samples = zone_tables(wheel_x_m, *self.zone_inputs)
         return DetectionZones(wheel_x_m, bounds, xi, single, samples)
+
+    @property
+    def zone_inputs(self) -> tuple:
+        """The zone rules as :func:`zone_tables` takes them after the wheel positions: RSSI starts
+        and ends (m; none for a point follower), wide half-width (m), narrow and wide offsets (m)."""
+        if self._zone_inputs is None:
+            extents = self.rssi_extents if self.radius_m is not None else np.zeros((0, 2))
+            self._zone_inputs = (np.ascontiguousarray(extents[:, 0]), np.ascontiguousarray(extents[:, 1]),
+                                 self.wide_half_width_m, self._narrow, self._wide)
+        return self._zone_inputs
 
     # ------------------------------------------------------------------ forces
     @property
@@ -201,7 +209,7 @@ class DetectionZones:
 
 
 @njit(cache=True)
-def _zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets):
+def zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets):
     """(bounds, xi, single, samples) of :class:`DetectionZones` for wheels at x (m): a wheel
     whose wide zone (half-width a) overlaps an RSSI [start, end] gets the wide offsets."""
     n = wheel_x.size

@@ -182,6 +182,54 @@ def add_cosine_rssi(x, start_m, length_m, amplitude_m, out):
                 out[i] += 0.5 * amplitude_m[d] * (1.0 - np.cos(2.0 * np.pi * s / length_m[d]))
 
 
+@njit(cache=True)
+def add_random_profile(x, g, dg_dx, dx, w0, offset, out):
+    """out[i] += r(x_i) of a random profile (module doc, "Fast evaluation"): Re[exp(i w0 x) g(x)]
+    minus the mean, with the envelope g interpolated by cubic Hermite polynomials between its
+    tabulated values g[j] and slopes dg_dx[j] (per grid step dx, m) on one period."""
+    m = g.size
+    for i in range(x.size):
+        u = x[i] / dx
+        j_float = np.floor(u)
+        t = u - j_float
+        j = int(j_float) % m
+        j1 = (j + 1) % m
+        t2 = t * t
+        t3 = t2 * t
+        h00 = 2.0 * t3 - 3.0 * t2 + 1.0
+        h10 = t3 - 2.0 * t2 + t
+        h01 = -2.0 * t3 + 3.0 * t2
+        h11 = t3 - t2
+        envelope = h00 * g[j] + h10 * dg_dx[j] + h01 * g[j1] + h11 * dg_dx[j1]
+        out[i] += (np.cos(w0 * x[i]) * envelope.real - np.sin(w0 * x[i]) * envelope.imag) - offset
+
+
+@njit(cache=True)
+def add_sinusoids(x, amplitude_m, wavelength_m, start_m, end_m, out):
+    """out[i] += sum over the sinusoids w of A_w sin(2 pi (x_i - s_w) / lambda_w) for
+    s_w <= x_i <= e_w (the irregular beam of section 3.2, Case 2)."""
+    for i in range(x.size):
+        for w in range(amplitude_m.size):
+            if start_m[w] <= x[i] <= end_m[w]:
+                out[i] += amplitude_m[w] * np.sin(2.0 * np.pi * (x[i] - start_m[w]) / wavelength_m[w])
+
+
+_NO_ENVELOPE = np.zeros(1, dtype=np.complex128)
+
+
+@njit(cache=True)
+def rail_profile_heights(x, tables, out):
+    """out[i] = r(x_i) of a whole rail profile, ``tables`` = RailProfile.kernel_tables(): the
+    random profile (if any), then the RSSI, then the sinusoids (RailProfile.height_m)."""
+    (has_random, g, dg_dx, dx, w0, offset, rssi_start, rssi_length, rssi_amplitude,
+     sin_amplitude, sin_wavelength, sin_start, sin_end) = tables
+    out[:] = 0.0
+    if has_random:
+        add_random_profile(x, g, dg_dx, dx, w0, offset, out)
+    add_cosine_rssi(x, rssi_start, rssi_length, rssi_amplitude, out)
+    add_sinusoids(x, sin_amplitude, sin_wavelength, sin_start, sin_end, out)
+
+
 def _out(values: np.ndarray):
     return float(values) if values.ndim == 0 else values
 
@@ -306,20 +354,13 @@ class RandomProfile:
     def height_m(self, x):
         """Profile height (m) at x (m), vectorised; interpolated from the exact envelope table."""
         x = np.asarray(x, dtype=float)
-        u = x / self._dx
-        j = np.floor(u)
-        t = u - j
-        j = np.mod(j.astype(np.int64), self._m)
-        j1 = np.mod(j + 1, self._m)
-        t2 = t * t
-        t3 = t2 * t
-        h00 = 2.0 * t3 - 3.0 * t2 + 1.0
-        h10 = t3 - 2.0 * t2 + t
-        h01 = -2.0 * t3 + 3.0 * t2
-        h11 = t3 - t2
-        g = h00 * self._g[j] + h10 * self._dg_dx[j] + h01 * self._g[j1] + h11 * self._dg_dx[j1]
-        r = (np.cos(self._w0 * x) * g.real - np.sin(self._w0 * x) * g.imag) - self._offset
-        return _out(r)
+        out = np.zeros(x.size)
+        add_random_profile(np.ascontiguousarray(x.ravel()), *self.kernel_tables(), out)
+        return _out(out.reshape(x.shape))
+
+    def kernel_tables(self) -> tuple:
+        """(g, dg/dx times the grid step, grid step m, w0 rad/m, mean m) for add_random_profile."""
+        return self._g, self._dg_dx, self._dx, self._w0, self._offset
 
     def height_exact_m(self, x, chunk: int = 4096):
         """Profile height by direct summation of the cosines (slow; for checks)."""
@@ -351,8 +392,10 @@ class Sinusoid:
 
     def height_m(self, x):
         x = np.asarray(x, dtype=float)
-        inside = (x >= self.start_m) & (x <= self.end_m)
-        return np.where(inside, self.amplitude_m * np.sin(2.0 * np.pi * (x - self.start_m) / self.wavelength_m), 0.0)
+        out = np.zeros(x.size)
+        add_sinusoids(np.ascontiguousarray(x.ravel()), np.array([self.amplitude_m]), np.array([self.wavelength_m]),
+                      np.array([self.start_m]), np.array([self.end_m]), out)
+        return _out(out.reshape(x.shape))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -375,18 +418,24 @@ class RailProfile:
         self._rssi_start_m = np.array([d.start_m for d in self.rssi], dtype=float)
         self._rssi_length_m = np.array([d.length_m for d in self.rssi], dtype=float)
         self._rssi_amplitude_m = np.array([d.amplitude_m for d in self.rssi], dtype=float)
+        sinusoid = [np.array([getattr(w, name) for w in self.sinusoids], dtype=float)
+                    for name in ("amplitude_m", "wavelength_m", "start_m", "end_m")]
+        envelope = (self.random.kernel_tables() if self.random is not None
+                    else (_NO_ENVELOPE, _NO_ENVELOPE, 1.0, 0.0, 0.0))
+        self._kernel_tables = (self.random is not None, *envelope, self._rssi_start_m, self._rssi_length_m,
+                               self._rssi_amplitude_m, *sinusoid)
+
+    def kernel_tables(self) -> tuple:
+        """The whole profile as :func:`rail_profile_heights` takes it (also inside the compiled
+        STM step, ttbi_contact.compiled_step)."""
+        return self._kernel_tables
 
     def height_m(self, x):
-        """r(x) in m (bulge > 0), vectorised over x (m)."""
+        """r(x) in m (bulge > 0), vectorised over x (m): random profile + RSSI + sinusoids."""
         x = np.asarray(x, dtype=float)
-        r = np.zeros(x.shape) if self.random is None else np.array(self.random.height_m(x), dtype=float)
-        if self.rssi:
-            # r is a fresh contiguous array, so r.reshape(-1) is a view of it.
-            add_cosine_rssi(x.reshape(-1), self._rssi_start_m, self._rssi_length_m, self._rssi_amplitude_m,
-                            r.reshape(-1))
-        for w in self.sinusoids:
-            r = r + w.height_m(x)
-        return _out(np.asarray(r))
+        out = np.empty(x.size)
+        rail_profile_heights(np.ascontiguousarray(x.ravel()), self._kernel_tables, out)
+        return _out(out.reshape(x.shape))
 
     def rssi_positions_m(self) -> np.ndarray:
         """Centres x0 (m) of the RSSI, in the order given."""

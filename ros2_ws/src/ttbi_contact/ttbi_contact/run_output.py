@@ -45,8 +45,8 @@ class RunRecorder:
         self.cars = list(sim.vehicle.car_ids)
         self.wheel_ids = list(sim.vehicle.wheel_ids)
         self.sample_t, self.acc, self.disp, self.interface, self.body_acc = [], [], [], [], []
-        self.step_t, self.step_dt, self.wheel_force, self.wheel_x, self.contact_count, self.iterations = \
-            [], [], [], [], [], []
+        self.step_t, self.step_dt, self.wheel_force, self.iterations = [], [], [], []
+        self.point_wheel, self.point_force = [], []      # per step: each contact point's wheel and force
         self._deferred = []
         self.bag = None
         if output_dir is not None and write_bag:
@@ -104,19 +104,32 @@ class RunRecorder:
         self._deferred = []
 
     def record_step(self, t: float, dt: float, state, iterations: int) -> None:
-        """Wheel-rail contact state of a committed solver step."""
-        x_w = self.sim.vehicle.wheel_positions_m(t)
-        counts = state.counts()
+        """Wheel-rail contact state of a committed solver step.
+
+        Only what the step produced is kept here; the wheel positions and contact-point counts
+        of all steps are derived in one pass by :meth:`arrays`."""
         self.step_t.append(t)
         self.step_dt.append(dt)
         self.wheel_force.append(state.wheel_force_N.copy())
-        self.wheel_x.append(x_w)
-        self.contact_count.append(counts)
+        self.point_wheel.append(state.point_wheel)
+        self.point_force.append(state.point_force_N)
         self.iterations.append(iterations)
         if self.bag is None:
             return
-        topic, data = wheel_force_message(t, self.wheel_ids, x_w, state)
+        topic, data = wheel_force_message(t, self.wheel_ids, self.sim.vehicle.wheel_positions_m(t), state)
         self.bag.write_serialized(topic, data, split_ns(t)[2])
+
+    def _contact_points(self) -> np.ndarray:
+        """Number of contact points that carry force, per step and wheel (ContactState.counts)."""
+        n_w = len(self.wheel_ids)
+        if not self.point_wheel:
+            return np.zeros((0, n_w), dtype=int)
+        sizes = np.array([w.size for w in self.point_wheel])
+        step = np.repeat(np.arange(sizes.size), sizes)
+        wheel = np.concatenate(self.point_wheel)
+        carries = np.concatenate(self.point_force) > 0.0
+        flat = np.bincount(step[carries] * n_w + wheel[carries], minlength=sizes.size * n_w)
+        return flat.reshape(sizes.size, n_w).astype(int)
 
     # ------------------------------------------------------------------ results
     def arrays(self) -> dict:
@@ -130,8 +143,9 @@ class RunRecorder:
             "step_t_s": np.array(self.step_t),
             "step_dt_s": np.array(self.step_dt),
             "wheel_force_N": _stack(self.wheel_force, len(self.wheel_ids)),
-            "wheel_x_m": _stack(self.wheel_x, len(self.wheel_ids)),
-            "contact_points": _stack(self.contact_count, len(self.wheel_ids)).astype(int),
+            "wheel_x_m": np.asarray(self.sim.vehicle.wheel_positions_m(np.array(self.step_t)[:, None]),
+                                    dtype=float).reshape(-1, len(self.wheel_ids)),
+            "contact_points": self._contact_points(),
             "iterations": np.array(self.iterations, dtype=int),
         }
 
