@@ -108,9 +108,16 @@ def rail_displacement_into(sample_local, sample_N, q, out):
 
 
 @njit(cache=True)
-def _element_of(node_x, x):
-    """Index of the element that holds x (m), as BeamLine.locate: clipped to the line."""
-    e = np.searchsorted(node_x, x, side="right") - 1
+def _element_of(node_x, x, guess):
+    """Index of the element that holds x (m), as BeamLine.locate: the last node at or before x,
+    clipped to the line's elements. ``guess`` (an element at or before the answer, e.g. the
+    previous sample's in ascending samples; -1: none) saves the binary search."""
+    if guess >= 0 and node_x[guess] <= x:
+        e = guess
+        while e + 1 < node_x.size and node_x[e + 1] <= x:
+            e += 1
+    else:
+        e = np.searchsorted(node_x, x, side="right") - 1
     return min(max(e, 0), node_x.size - 2)
 
 
@@ -118,22 +125,70 @@ def _element_of(node_x, x):
 def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
     """The interface of :class:`RailInterface`: its DOFs (sorted global indices), its elements'
     start x, length and shear parameter, their local DOF indices (-1: fixed), and for every
-    sample the local DOF indices and shape functions (0 off the line or on a fixed DOF)."""
+    sample the local DOF indices and shape functions (0 off the line or on a fixed DOF).
+
+    The samples come zone by zone, ascending within a zone, so each sample's element is found
+    from the previous one's; the elements and DOFs in use are marked in tables over the range
+    they span, which gives them sorted without sorting."""
     n_s = samples.size
     element = np.empty(n_s + points.size, dtype=np.int64)
+    guess = -1
     for i in range(n_s):
-        element[i] = _element_of(node_x, samples[i])
+        if i > 0 and samples[i] < samples[i - 1]:
+            guess = -1
+        element[i] = _element_of(node_x, samples[i], guess)
+        guess = element[i]
     for i in range(points.size):
-        element[n_s + i] = _element_of(node_x, points[i])
-    elements = np.unique(element)
-    global_dofs = element_dofs[elements]
-    dofs = np.unique(global_dofs.ravel())
-    dofs = dofs[dofs >= 0]
-    local = np.full(global_dofs.shape, -1, dtype=np.int64)
-    for e in range(elements.size):
+        element[n_s + i] = _element_of(node_x, points[i], -1)
+    if element.size == 0:
+        return (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 4), dtype=np.int64),
+                np.zeros((0, 4), dtype=np.int64), np.zeros((0, 4)))
+    first, last = element.min(), element.max()
+    # Elements in use, ascending, and each one's place among them.
+    place = np.full(last - first + 1, -1, dtype=np.int64)
+    for i in range(element.size):
+        place[element[i] - first] = 0
+    n_e = 0
+    for k in range(place.size):
+        if place[k] == 0:
+            place[k] = n_e
+            n_e += 1
+    elements = np.empty(n_e, dtype=np.int64)
+    for k in range(place.size):
+        if place[k] >= 0:
+            elements[place[k]] = first + k
+    # Their DOFs, ascending (fixed ones left out), and each one's local index.
+    low, high = -1, -1
+    for e in range(n_e):
         for m in range(4):
-            if global_dofs[e, m] >= 0:
-                local[e, m] = np.searchsorted(dofs, global_dofs[e, m])
+            d = element_dofs[elements[e], m]
+            if d >= 0:
+                if low < 0 or d < low:
+                    low = d
+                if d > high:
+                    high = d
+    span = high - low + 1 if high >= 0 else 0
+    dof_place = np.full(span, -1, dtype=np.int64)
+    for e in range(n_e):
+        for m in range(4):
+            d = element_dofs[elements[e], m]
+            if d >= 0:
+                dof_place[d - low] = 0
+    n_d = 0
+    for k in range(span):
+        if dof_place[k] == 0:
+            dof_place[k] = n_d
+            n_d += 1
+    dofs = np.empty(n_d, dtype=np.int64)
+    for k in range(span):
+        if dof_place[k] >= 0:
+            dofs[dof_place[k]] = low + k
+    local = np.full((n_e, 4), -1, dtype=np.int64)
+    for e in range(n_e):
+        for m in range(4):
+            d = element_dofs[elements[e], m]
+            if d >= 0:
+                local[e, m] = dof_place[d - low]
     sample_local = np.zeros((n_s, 4), dtype=np.int64)
     sample_N = np.zeros((n_s, 4))
     N = np.empty(4)
@@ -142,7 +197,7 @@ def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
         if x < node_x[0] or x > node_x[-1]:
             continue
         g = element[i]
-        e = np.searchsorted(elements, g)
+        e = place[g - first]
         shape_functions_at((x - node_x[g]) / lengths[g], lengths[g], phi[g], N)
         for m in range(4):
             if local[e, m] >= 0:
