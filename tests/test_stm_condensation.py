@@ -95,3 +95,27 @@ def test_newton_iteration_on_the_condensed_responses_matches_the_re_solving_loop
     for key, ref in SECANT_REFERENCE.items():
         assert abs(got[key] / ref - 1.0) < 1e-6, (key, got[key], ref)
     assert 2.0 <= s["mean_iterations"] < 2.2
+
+
+@pytest.mark.parametrize("dt_name", ["coarse_step_s", "fine_step_s"])
+def test_rail_flexibility_equals_full_solves_of_the_effective_stiffness(dt_name):
+    """The rail flexibility (K_eff^-1 on all rail DOFs) is computed with truncated substitutions
+    (newmark._banded_inverse_block: entries below 1e-30 of a column's largest are left 0).
+    Every 5th column against a full banded solve and against a dense inverse: 1e-13 of the
+    column's largest entry; symmetric to 1e-13."""
+    sim = load_simulation(None)
+    track = sim.track_bridge
+    dt = getattr(sim.solver, dt_name)
+    full = track.rail_flexibility(dt)
+    rail = track._rail_dofs
+    solver = track.integrator.effective_solver(dt)
+    k_eff = (track.integrator.K + track.integrator.M / (0.25 * dt * dt) + track.integrator.C * (0.5 / (0.25 * dt)))
+    dense_inverse = np.linalg.inv(k_eff.toarray())
+    for j in range(0, rail.size, 5):
+        unit = np.zeros(track.n_dof)
+        unit[rail[j]] = 1.0
+        column = solver.solve(unit)[rail]
+        scale = np.max(np.abs(column))
+        assert np.max(np.abs(full[:, j] - column)) <= 1e-13 * scale, f"column {j}"
+        assert np.max(np.abs(full[:, j] - dense_inverse[rail, rail[j]])) <= 1e-13 * scale, f"column {j}"
+    assert np.max(np.abs(full - full.T)) <= 1e-13 * np.max(np.abs(full))

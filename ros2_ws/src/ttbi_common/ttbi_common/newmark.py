@@ -330,17 +330,66 @@ def _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr
         out[i] = total
 
 
+NEGLIGIBLE = 1.0e-30
+"""Relative size below which the entries of a column of K^-1 are not computed (_banded_inverse_block)."""
+
+
 @njit(cache=True)
 def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, dofs):
-    """out[:, j] = (K^-1 e_dofs[j])[dofs]: the block of K^-1 on ``dofs``, column by column."""
-    n = forward_rows.shape[0]
-    out = np.empty((dofs.size, dofs.size))
-    one = np.ones(1)
-    for j in range(dofs.size):
-        column = _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed,
-                               np.zeros(n), _NO_LOAD, dofs[j:j + 1], one)
-        for i in range(dofs.size):
-            out[i, j] = column[dofs[i]]
+    """out[:, j] = (K^-1 e_dofs[j])[dofs]: the block of K^-1 on ``dofs``, column by column.
+
+    The inverse of a banded positive definite matrix decays exponentially away from its
+    diagonal (for the track's effective stiffness by about 1e-18 over 15 m of rail at the
+    coarse step). Each column's substitutions therefore start at its DOF, where the forward
+    one's right-hand side begins, and stop once ``bw`` values in a row are below NEGLIGIBLE
+    times the largest so far: everything beyond is smaller still, 1e-14 of the round-off of
+    the entries kept, and is left 0 (tests/test_verification_models.py compares the block
+    with full solves). For the default track this is about 3x fewer operations than full
+    solves."""
+    n, bw = forward_rows.shape
+    m = dofs.size
+    out = np.zeros((m, m))
+    y = np.zeros(n + bw)            # forward unknowns at y[bw + i], bw leading zeros
+    x = np.zeros(n + bw)            # backward unknowns in reversed order: x[bw + r] = x_{n-1-r}
+    for j in range(m):
+        d = dofs[j]
+        # Forward: U^T y = e_d; y_i = 0 for i < d.
+        peak = 0.0
+        small = 0
+        end = d
+        while end < n and small < bw:
+            acc = 1.0 if end == d else 0.0
+            for k in range(bw):
+                acc -= forward_rows[end, k] * y[end + k]
+            value = acc * inverse_diagonal[end]
+            y[bw + end] = value
+            peak = max(peak, abs(value))
+            small = small + 1 if abs(value) < NEGLIGIBLE * peak else 0
+            end += 1
+        # Backward: U x = y from the last non-negligible y down; x_i = 0 for i >= end.
+        peak = 0.0
+        small = 0
+        r = n - end
+        while r < n and small < bw:
+            i = n - 1 - r
+            acc = y[bw + i] if i >= d else 0.0
+            for k in range(bw):
+                acc -= backward_rows[r, k] * x[r + k]
+            value = acc * inverse_diagonal_reversed[r]
+            x[bw + r] = value
+            peak = max(peak, abs(value))
+            small = small + 1 if abs(value) < NEGLIGIBLE * peak and i < d else 0
+            r += 1
+        first = n - r                    # x_i computed for first <= i < end
+        for p in range(m):
+            i = dofs[p]
+            if first <= i < end:
+                out[p, j] = x[bw + n - 1 - i]
+        # Clear what this column wrote, for the next one.
+        for i in range(d, end):
+            y[bw + i] = 0.0
+        for rr in range(n - end, r):
+            x[bw + rr] = 0.0
     return out
 
 

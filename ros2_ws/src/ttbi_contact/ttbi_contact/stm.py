@@ -228,7 +228,7 @@ class StaggeredTimeMarching:
         return np.maximum(f_pred, 0.0) if self.contact.kind == "hertz" else f_pred
 
     def _compiled_inputs(self, dt: float):
-        """(vehicle, track, wheel x at t = 0) inputs of the compiled step for step size dt, or None when a
+        """(vehicle, track, fixed) inputs of the compiled step for step size dt, or None when a
         subsystem is not a model of this process (a ROS 2 proxy) or ``use_compiled_step`` is off."""
         if not self.use_compiled_step:
             return None
@@ -236,8 +236,12 @@ class StaggeredTimeMarching:
         if inputs is None:
             local = (hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs"))
             vehicle = self.vehicle.compiled_step_inputs(dt) if local else None
-            inputs = ((vehicle, self.track.compiled_step_inputs(dt), self.vehicle.wheel_positions_m(0.0))
-                      if vehicle is not None else False)
+            c = self.contact
+            # What compiled_step takes after t_next and before the forces: kinematics, zone rules,
+            # rail profile, contact law (fixed for a run).
+            fixed = (self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
+                     self.profile.kernel_tables(), c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k))
+            inputs = (vehicle, self.track.compiled_step_inputs(dt), fixed) if vehicle is not None else False
             self._compiled[dt] = inputs
         return inputs or None
 
@@ -279,17 +283,15 @@ class StaggeredTimeMarching:
         tol = self.solver.tolerance * self.force_scale_N
         points = self.state            # contact points of the last step, carried along with their wheels
         shares = points.shares()
-        c = self.contact
         compiled = self._compiled_inputs(dt)
         if compiled is not None:
             # Both subsystems are this process's models: the whole step in one compiled call.
             extrapolate = self._history is not None and self._history[0] == dt
             last_dofs, last_G = self._last_interface.get(dt, self._no_interface)
+            vehicle, track, fixed = compiled
             (iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual,
              vu, vv, va, tu, tv, ta, dofs, G, x_w) = compiled_step(
-                compiled[0], *self.vehicle.committed_state(), compiled[1], *self.track.committed_state(), dt,
-                t_next, compiled[2], self.vehicle.speed_mps, c.zone_inputs, self.profile.kernel_tables(),
-                c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
+                vehicle, *self.vehicle.committed_state(), track, *self.track.committed_state(), dt, t_next, *fixed,
                 points.wheel_force_N, self._history[1] if extrapolate else points.wheel_force_N, extrapolate,
                 points.point_x_m, points.point_wheel, shares, tol, self.solver.max_iterations, NEWTON_SWEEPS,
                 last_dofs, last_G)
