@@ -236,12 +236,14 @@ class StaggeredTimeMarching:
         if inputs is None:
             local = (hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs"))
             vehicle = self.vehicle.compiled_step_inputs(dt) if local else None
-            c = self.contact
-            # What compiled_step takes after t_next and before the forces: kinematics, zone rules,
-            # rail profile, contact law (fixed for a run).
-            fixed = (self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
-                     self.profile.kernel_tables(), c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k))
-            inputs = (vehicle, self.track.compiled_step_inputs(dt), fixed) if vehicle is not None else False
+            inputs = False
+            if vehicle is not None:
+                c = self.contact
+                # What compiled_step takes after t_next and before the forces: kinematics, zone
+                # rules, rail profile, contact law (fixed for a run).
+                fixed = (self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
+                         self.profile.kernel_tables(), c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k))
+                inputs = (vehicle, self.track.compiled_step_inputs(dt), fixed)
             self._compiled[dt] = inputs
         return inputs or None
 
