@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import shutil
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from ttbi_record.bagfile import (BagNotFoundError, NotAnMcapError, TruncatedBagE
                                  match_topics, open_bag)
 from ttbi_record.signals import en1990_cutoff_hz, en1990_gain
 
+from ros_processes import DomainIds
 from workspace import child_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -34,9 +34,12 @@ HIGH = ("/ttbi/bridge/accel/high", 1.5, 80.0)      # above the EN 1990 cut-off o
 BODY = ("/ttbi/vehicle/car1/body_accel", 0.3, 1.25)
 
 
+_DOMAINS = DomainIds(200, 4)      # 200-219: no other test module's range (test_record.py: 60-79)
+
+
 def env() -> dict:
-    # nothing is published; own domain anyway
-    return child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(60 + os.getpid() % 20))
+    # nothing is published; a domain of its own anyway
+    return child_env(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(_DOMAINS.fresh()))
 
 
 def tool(name: str, *args) -> subprocess.CompletedProcess:
