@@ -102,10 +102,10 @@ class TrackBridgeModel:
         self.integrator = NewmarkIntegrator(self.M, self.C, self.K, beta, gamma)
         line_dofs = self.rail_line.element_dofs.ravel()
         self._rail_dofs = np.unique(line_dofs[line_dofs >= 0])
-        self._rail_dof_position = -np.ones(self.n_dof, dtype=int)
+        self._rail_dof_position = -np.ones(self.n_dof, dtype=np.int64)
         self._rail_dof_position[self._rail_dofs] = np.arange(self._rail_dofs.size)
         self._rail_flexibility = {}
-        self._last_interface_flexibility = (None, None)      # ((dt, DOF bytes), block)
+        self._last_interface_flexibility = {}      # dt -> (interface DOFs, block) of the last call
         self._dead_load_state()
 
     # ------------------------------------------------------------------ assembly
@@ -331,19 +331,14 @@ class TrackBridgeModel:
 
         A fixed property of the structure for a step size: K_eff^-1 over all rail DOFs is
         computed once per dt (one banded solve per rail DOF) and sliced for every step; the
-        last slice is kept, since consecutive steps often have the same DOFs (callers must
-        not modify it)."""
+        last slice of each dt is kept, since consecutive steps often have the same DOFs (callers
+        must not modify it)."""
         dofs = np.asarray(interface_dofs, dtype=np.int64)
-        key = (dt, dofs.tobytes())
-        last_key, last_block = self._last_interface_flexibility
-        if key == last_key:
-            return last_block
-        full = self.rail_flexibility(dt)
-        pos = self._rail_dof_position[dofs]
-        if pos.min(initial=0) < 0:
-            raise ValueError(f"interface DOFs {dofs[pos < 0].tolist()} are not rail DOFs")
-        block = square_block(full, pos)
-        self._last_interface_flexibility = (key, block)
+        last_dofs, last_block = self._last_interface_flexibility.get(dt, NO_INTERFACE)
+        block = interface_block(self.rail_flexibility(dt), self._rail_dof_position, dofs, last_dofs, last_block)
+        if block.shape[0] != dofs.size:
+            raise ValueError(f"interface DOFs {dofs[self._rail_dof_position[dofs] < 0].tolist()} are not rail DOFs")
+        self._last_interface_flexibility[dt] = (dofs, block)
         return block
 
     def rail_flexibility(self, dt: float) -> np.ndarray:
@@ -362,7 +357,7 @@ class TrackBridgeModel:
         line = self.rail_line
         matrices, coefficients, factor = self.integrator.kernel_inputs(dt)
         return (matrices, coefficients, factor, self.integrator.beta, self.integrator.gamma,
-                self.rail_flexibility(dt), self._rail_dof_position.astype(np.int64), line.node_x, line.lengths,
+                self.rail_flexibility(dt), self._rail_dof_position, line.node_x, line.lengths,
                 line.phi, line.element_dofs.astype(np.int64), line.start_m, line.end_m)
 
     def committed_state(self) -> tuple:
@@ -391,6 +386,31 @@ class TrackBridgeModel:
         deck = self.dead_interface_forces_N + self._deck_forces(s.u, s.v)
         return {"acc_mps2": acc, "disp_m": disp, "interface_forces_N": deck,
                 "interface_force_total_N": float(deck.sum())}
+
+
+NO_INTERFACE = (np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
+"""(DOFs, block) before the first interface_block of a step size."""
+
+
+@njit(cache=True)
+def interface_block(rail_flexibility, rail_position, dofs, last_dofs, last_block):
+    """G: the rail flexibility on the interface DOFs ``dofs`` (global indices; rail_position:
+    each global DOF's row in the rail flexibility, -1 for none). ``last_block`` itself when
+    ``dofs`` are ``last_dofs``; an empty (0, 0) block when a DOF is not a rail DOF."""
+    same = dofs.size == last_dofs.size
+    if same:
+        for i in range(dofs.size):
+            if dofs[i] != last_dofs[i]:
+                same = False
+                break
+    if same:
+        return last_block
+    position = np.empty(dofs.size, dtype=np.int64)
+    for i in range(dofs.size):
+        position[i] = rail_position[dofs[i]]
+        if position[i] < 0:
+            return np.empty((0, 0))
+    return square_block(rail_flexibility, position)
 
 
 @njit(cache=True)

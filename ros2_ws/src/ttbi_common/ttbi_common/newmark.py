@@ -279,17 +279,14 @@ class NewmarkIntegrator:
         The predictor load does not change within a step: the first call for a committed
         state computes it (in the same compiled call as the solve) into a buffer that later
         calls for that state, such as the commit, reuse."""
-        solver = self.effective_solver(dt)
-        coefficients = self._coefficients.get(dt)
-        if coefficients is None:
-            coefficients = self._coefficients[dt] = self.predictor_coefficients(dt)
+        matrices, coefficients, factor = self.kernel_inputs(dt)
         s = self.state
         cached_dt, cached_state, predictor = self._predictor
         ready = cached_dt == dt and cached_state is s
         if not ready:
             predictor = np.empty(self.n)
         u_next = (sparse_step if self.sparse else dense_step)(
-            *self._kernel_matrices, s.u, s.v, s.a, coefficients, predictor, ready, *solver.kernel_factor,
+            *matrices, s.u, s.v, s.a, coefficients, predictor, ready, *factor,
             _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
             np.ascontiguousarray(loads, dtype=float))
         self._predictor = (dt, s, predictor)
@@ -343,8 +340,8 @@ def _banded_inverse_block(forward_rows, backward_rows, inverse_diagonal, inverse
     coarse step). Each column's substitutions therefore start at its DOF, where the forward
     one's right-hand side begins, and stop once ``bw`` values in a row are below NEGLIGIBLE
     times the largest so far: everything beyond is smaller still, 1e-14 of the round-off of
-    the entries kept, and is left 0 (tests/test_verification_models.py compares the block
-    with full solves). For the default track this is about 3x fewer operations than full
+    the entries kept, and is left 0 (tests/test_stm_condensation.py compares the block
+    with full solves and a dense inverse). For the default track this is about 3x fewer operations than full
     solves."""
     n, bw = forward_rows.shape
     m = dofs.size

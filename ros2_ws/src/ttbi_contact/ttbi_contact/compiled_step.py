@@ -8,14 +8,14 @@ Python calls between its parts cost about as much again (BENCHMARKS.md). It call
 that the methods call, in the same order, so the two paths give the same numbers
 (tests/test_compiled_step.py):
 
-0. the wheel positions, detection zones (contact_model.zone_tables), irregularity at their
-   samples (irregularity.rail_profile_heights) and predicted forces, as the step's start in
+0. the wheel positions, detection zones (contact_model.zone_tables) and irregularity at their
+   samples (irregularity.rail_profile_heights), as the step's start in
    StaggeredTimeMarching.step;
 1. the rail interface under the detection zones and contact points
    (ttbi_bridge.rail_interface.interface_tables) and its loads under the predicted forces
    (add_point_loads), as TrackBridgeModel.rail_interface and RailInterface.load_vector;
 2. the rail-interface flexibility G, sliced from the rail flexibility
-   (ttbi_bridge.track_bridge_model.square_block), as TrackBridgeModel.interface_flexibility;
+   (ttbi_bridge.track_bridge_model.interface_block), as TrackBridgeModel.interface_flexibility;
 3. both tentative steps under the predicted forces (ttbi_common.newmark.dense_step and
    sparse_step), as VehicleModel.predict and TrackBridgeModel.predict;
 4. the iteration to converged forces (stm_iteration.iterate_step);
@@ -29,11 +29,10 @@ import numpy as np
 from numba import njit
 
 from ttbi_bridge.rail_interface import add_point_loads, interface_tables
-from ttbi_bridge.track_bridge_model import square_block
+from ttbi_bridge.track_bridge_model import interface_block
 from ttbi_common.newmark import dense_step, newmark_update, sparse_step
 
 from .contact_model import zone_tables
-from .hertz import LAW_HERTZ
 from .irregularity import rail_profile_heights
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
@@ -46,7 +45,7 @@ _NO_LOAD = np.zeros(0)
 def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, track_v, track_a, dt, t_next,
                   wheel_x0, speed, zone_rules, profile,
                   law, radius, hertz_G, linear_k,
-                  last_forces, earlier_forces, extrapolate, last_point_x, point_wheel, point_share,
+                  forces, point_x, point_wheel, point_share,
                   tolerance, max_iterations, newton_sweeps, last_dofs, last_G):
     """Converged and committed step of size dt (s) to t_next (s) from the committed states of
     both subsystems.
@@ -55,10 +54,9 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
     (u, v, a) of each integrator. The wheels are at wheel_x0 + speed t (m, m/s:
     VehicleModel.wheel_positions_m); ``zone_rules`` are WheelRailContact.zone_inputs, ``profile``
     RailProfile.kernel_tables(); the contact law and iteration parameters as for
-    stm_iteration.iterate_step. The forces start from the last step's (N), extrapolated
-    linearly with the step before when ``extrapolate`` (StaggeredTimeMarching._predicted_forces),
-    at the last step's contact points carried along by speed dt (x m, wheel, share of the
-    wheel's force). ``last_dofs`` and ``last_G`` are the interface DOFs and G of the previous
+    stm_iteration.iterate_step. The iteration starts from the predicted wheel forces (N,
+    StaggeredTimeMarching._predicted_forces) at the last step's contact points carried along
+    with their wheels (x m, wheel, share of the wheel's force). ``last_dofs`` and ``last_G`` are the interface DOFs and G of the previous
     call with this dt (reused when the DOFs are the same).
 
     Returns (iterations, forces N, point x m, point force N, point wheel, point compression m,
@@ -66,20 +64,13 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
     iterations is the number of evaluations, or NOT_CONVERGED, OUTSIDE_INTERFACE, NOT_RAIL_DOFS
     (the states returned are then the unchanged ones).
     """
-    # 0. Wheel positions, detection zones, irregularity, predicted forces (StaggeredTimeMarching.step).
+    # 0. Wheel positions, detection zones and the irregularity at their samples.
     wheel_x = wheel_x0 + speed * t_next
     rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets = zone_rules
     bounds, xi, single, samples = zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets,
                                               wide_offsets)
     irregularity = np.empty(samples.size)
     rail_profile_heights(samples, profile, irregularity)
-    if extrapolate:
-        forces = 2.0 * last_forces - earlier_forces
-        if law == LAW_HERTZ:
-            forces = np.maximum(forces, 0.0)
-    else:
-        forces = last_forces.copy()
-    point_x = last_point_x + speed * dt
 
     (v_matrices, v_coefficients, v_factor, v_beta, v_gamma, gravity, wheel_dof, D) = vehicle
     (t_matrices, t_coefficients, t_factor, t_beta, t_gamma, rail_flexibility, rail_position, node_x, lengths,
@@ -97,21 +88,9 @@ def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, trac
                               point_x, forces[point_wheel] * point_share, 1.0, b_pred)
     failed = (OUTSIDE_INTERFACE if outside else 0)
     # 2. G on the interface DOFs (the last one if the DOFs did not change).
-    same_dofs = dofs.size == last_dofs.size
-    if same_dofs:
-        for i in range(dofs.size):
-            if dofs[i] != last_dofs[i]:
-                same_dofs = False
-                break
-    if same_dofs:
-        G = last_G
-    else:
-        position = np.empty(dofs.size, dtype=np.int64)
-        for i in range(dofs.size):
-            position[i] = rail_position[dofs[i]]
-            if position[i] < 0:
-                failed = NOT_RAIL_DOFS
-        G = square_block(rail_flexibility, position) if failed == 0 else last_G
+    G = interface_block(rail_flexibility, rail_position, dofs, last_dofs, last_G)
+    if G.shape[0] != dofs.size:
+        failed = NOT_RAIL_DOFS
     if failed != 0:
         return (failed, forces, point_x, forces, point_wheel, point_x, point_share, forces,
                 vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, last_dofs, last_G, wheel_x)

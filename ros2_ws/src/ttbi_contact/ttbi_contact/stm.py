@@ -52,6 +52,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ttbi_bridge.track_bridge_model import NO_INTERFACE
 from ttbi_common.newmark import newmark_parameters
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
@@ -147,7 +148,6 @@ class StaggeredTimeMarching:
         self.use_compiled_step = True
         self._compiled = {}
         self._last_interface = {}        # step size -> (interface DOFs, G) of the last compiled step
-        self._no_interface = (np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
 
     # ------------------------------------------------------------------ static start
     def static_start(self, t0: float = 0.0) -> ContactState:
@@ -283,19 +283,20 @@ class StaggeredTimeMarching:
             self.state = state
             return state, 1
         tol = self.solver.tolerance * self.force_scale_N
-        points = self.state            # contact points of the last step, carried along with their wheels
+        forces = self._predicted_forces(dt)
+        # Contact points of the previous step, carried along with their wheels (one speed).
+        points = self.state
+        point_x = points.point_x_m + self.vehicle.speed_mps * dt
         shares = points.shares()
         compiled = self._compiled_inputs(dt)
         if compiled is not None:
             # Both subsystems are this process's models: the whole step in one compiled call.
-            extrapolate = self._history is not None and self._history[0] == dt
-            last_dofs, last_G = self._last_interface.get(dt, self._no_interface)
+            last_dofs, last_G = self._last_interface.get(dt, NO_INTERFACE)
             vehicle, track, fixed = compiled
             (iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual,
              vu, vv, va, tu, tv, ta, dofs, G, x_w) = compiled_step(
                 vehicle, *self.vehicle.committed_state(), track, *self.track.committed_state(), dt, t_next, *fixed,
-                points.wheel_force_N, self._history[1] if extrapolate else points.wheel_force_N, extrapolate,
-                points.point_x_m, points.point_wheel, shares, tol, self.solver.max_iterations, NEWTON_SWEEPS,
+                forces, point_x, points.point_wheel, shares, tol, self.solver.max_iterations, NEWTON_SWEEPS,
                 last_dofs, last_G)
             self._last_interface[dt] = (dofs, G)
             if iterations > 0:
@@ -305,8 +306,6 @@ class StaggeredTimeMarching:
             x_w = self.vehicle.wheel_positions_m(t_next)
             zones = self.contact.zones(x_w)
             irregularity = self.profile.height_m(zones.samples)
-            forces = self._predicted_forces(dt)
-            point_x = points.point_x_m + self.vehicle.speed_mps * dt
             iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual = \
                 self._method_step(step, dt, zones, x_w, irregularity, forces, point_x, points.point_wheel, shares,
                                   tol)
