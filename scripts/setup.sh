@@ -29,6 +29,14 @@ fail() {
     fi
     exit 1
 }
+# One set-up at a time per checkout (two test runs started together would build into the same
+# venv and workspace): the second waits for the first, then finds everything up to date.
+exec 9>"$REPO_ROOT/.setup.lock"
+if ! flock -n 9; then
+    say "waiting for another set-up of this checkout to finish"
+    flock 9
+fi
+
 # pip on this machine warns about every missing local index location: drop those lines.
 filter_pip() { grep -v -E "^WARNING: Location '?file:///opt/pypi[^ ]* is ignored" || true; }
 
