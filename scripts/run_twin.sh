@@ -9,4 +9,4 @@ bash "$REPO_ROOT/scripts/setup.sh" >&2
 # shellcheck disable=SC1091
 source "$REPO_ROOT/scripts/env.sh"
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-exec python -m ttbi_contact.twin "$@"
+exec python -m ttbi_twin.twin "$@"

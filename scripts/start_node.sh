@@ -14,7 +14,7 @@ kind="$1"; scenario="$2"; shift 2
 case "$kind" in
     vehicle) module=ttbi_vehicle.vehicle_node ;;
     track_bridge) module=ttbi_bridge.track_bridge_node ;;
-    coordinator) module=ttbi_contact.coordinator_node ;;
+    coordinator) module=ttbi_twin.coordinator_node ;;
     *) echo "$0: unknown node '$kind' (vehicle, track_bridge or coordinator)" >&2; exit 2 ;;
 esac
 [ -f "$scenario" ] || { echo "$0: scenario file '$scenario' not found" >&2; exit 2; }

@@ -138,7 +138,7 @@ def test_twin_bag_metadata_names_scenario_frequencies_and_stations(tmp_path):
     """The twin's bag (recorded over DDS) gets the same custom_data once its recorder stopped."""
     out = tmp_path / "twin"
     env = ros_env(_DOMAINS.fresh())
-    p = subprocess.run([sys.executable, "-m", "ttbi_contact.twin", "sprung_mass_biggs", "--output", str(out),
+    p = subprocess.run([sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
                         "--domain-id", env["ROS_DOMAIN_ID"], "--peer-timeout", "300"], env=env,
                        capture_output=True, text=True, timeout=1800)
     assert p.returncode == 0, p.stdout + p.stderr
@@ -153,6 +153,6 @@ def test_twin_bag_metadata_names_scenario_frequencies_and_stations(tmp_path):
 
 
 def test_twin_foxglove_port_is_an_option_that_needs_the_dashboard():
-    p = subprocess.run([sys.executable, "-m", "ttbi_contact.twin", "sprung_mass_biggs", "--foxglove-port", "8766"],
+    p = subprocess.run([sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--foxglove-port", "8766"],
                        env=ros_env(1), capture_output=True, text=True, timeout=600)
     assert p.returncode == 2 and "error: --foxglove-port: got 8766; needs --dashboard PORT" in p.stderr, p.stderr

@@ -211,7 +211,7 @@ def test_page_follows_the_live_twin(procs, page, tmp_path):
     page.goto(f"http://127.0.0.1:{port}/")
     page.wait_for_function("window.ttbi.state === 'nodata'", timeout=120_000)
     out = tmp_path / "twin"
-    twin = procs.start("twin", [sys.executable, "-m", "ttbi_contact.twin", "sprung_mass_biggs", "--output", str(out),
+    twin = procs.start("twin", [sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
                                 "--domain-id", str(domain), "--peer-timeout", "300"], ros_env(domain))
     assert twin.wait(timeout=900) == 0, procs.log("twin")
     acc = np.load(out / "histories.npz")["bridge_acc_mps2"][:, 0]

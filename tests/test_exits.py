@@ -75,7 +75,7 @@ def read_everywhere(bag: Path) -> dict:
 
 def start_twin(procs, tmp_path: Path, out: Path, pace: float = 0.1):
     domain = _DOMAINS.fresh()
-    cmd = [sys.executable, "-m", "ttbi_contact.twin", "sprung_mass_biggs", "--output", str(out),
+    cmd = [sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
            "--pace", str(pace), "--domain-id", str(domain), "--peer-timeout", "120", "--call-timeout", "60"]
     return procs.start("twin", cmd, ros_env(domain))
 
@@ -86,7 +86,7 @@ def test_a_coordinator_killed_with_sigkill_is_named_and_the_twin_exits_137(procs
     wait_until(lambda: sum(bag_metadata_counts(out / "bag").values()) > 0 or twin.poll() is not None, 240,
                "the first recorded messages of the run")
     assert twin.poll() is None, procs.log("twin")
-    pid = wait_until(lambda: child_pid(twin.pid, "ttbi_contact.coordinator_node"), 30, "the coordinator's PID")
+    pid = wait_until(lambda: child_pid(twin.pid, "ttbi_twin.coordinator_node"), 30, "the coordinator's PID")
     os.kill(pid, signal.SIGKILL)
     code = twin.wait(timeout=180)
     log = procs.log("twin")

@@ -102,7 +102,7 @@ def test_a_folder_holding_only_a_lock_file_counts_as_empty(tmp_path):
 def test_the_twin_into_a_folder_in_use_exits_2_before_starting_anything(tmp_path, holder_of):
     out = tmp_path / "out"
     holder = holder_of(out)
-    p = run("-m", "ttbi_contact.twin", "sprung_mass_biggs", "--output", out, "--domain-id", "229")
+    p = run("-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", out, "--domain-id", "229")
     assert p.returncode == 2, p.stdout + p.stderr
     assert f"output folder {out.resolve()} is in use by PID {holder.pid}" in p.stderr
     assert not (out / "bag").exists() and not (tmp_path / "out-logs").exists()

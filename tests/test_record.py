@@ -87,7 +87,7 @@ def live_twin_source(procs, domain: int, tmp_path: Path, scenario: str = "sprung
     from ttbi_common.scenario import load_scenario_file
     from ttbi_contact.runner import run_simulation
     from ttbi_contact.simulation import build_simulation, resolve_scenario
-    from ttbi_contact.twin import node_command
+    from ttbi_twin.twin import node_command
 
     path = resolve_scenario(scenario).resolve()
     ref_dir = tmp_path / "in_process"

@@ -21,7 +21,7 @@ import yaml
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
-from ttbi_contact.twin import node_command
+from ttbi_twin.twin import node_command
 
 from ros_processes import DomainIds, ros_env
 
@@ -186,7 +186,7 @@ def test_sensor_noise_is_seeded_and_only_on_the_published_values(procs, tmp_path
     ref = in_process("sprung_mass_biggs").histories
     received = start_listener(procs, tmp_path, domain, ref)
     out = tmp_path / "out"
-    twin = procs.start("twin", [sys.executable, "-m", "ttbi_contact.twin", "sprung_mass_biggs", "--output", str(out),
+    twin = procs.start("twin", [sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
                                 "--domain-id", str(domain), "--accel-noise", "0.01", "--noise-seed", "7",
                                 "--peer-timeout", str(UP_TIMEOUT_S)],
                        ros_env(domain))

@@ -3,14 +3,13 @@
 <package format="3">
   <name>ttbi_contact</name>
   <version>0.1.0</version>
-  <description>Rail irregularities, Hertz and multi-point wheel-rail contact, the staggered time marching loop, the in-process runner and the coordinator node.</description>
+  <description>Rail irregularities, Hertz and multi-point wheel-rail contact, the staggered time marching loop and the in-process runner (no ROS 2 node: the twin is ttbi_twin).</description>
   <maintainer email="ttbi-dev@example.com">TTBI developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>ttbi_common</exec_depend>
   <exec_depend>ttbi_vehicle</exec_depend>
   <exec_depend>ttbi_bridge</exec_depend>
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>ttbi_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

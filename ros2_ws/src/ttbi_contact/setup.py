@@ -23,7 +23,5 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'ttbi_run = ttbi_contact.runner:main',
-        'coordinator_node = ttbi_contact.coordinator_node:main',
-        'twin = ttbi_contact.twin:main',
     ]},
 )

@@ -81,7 +81,7 @@ class RunRecorder:
         """Sensor readings of the committed state at a sample instant t (s).
 
         Subsystems behind ROS 2 services hand their readings over with a later exchange
-        (ros_proxies.SampleLater); without a bag to write they are collected at the end."""
+        (ttbi_twin.ros_proxies.SampleLater); without a bag to write they are collected at the end."""
         tb, vehicle = self.sim.track_bridge, self.sim.vehicle
         if hasattr(tb, "sensor_readings_later"):
             # Both requests first: the first result() flushes both proxies' commits.

@@ -192,8 +192,8 @@ def twin(scenario: str | None, domain: int, work: Path) -> dict:
     rec = _start_recorder(bag, env, work / "twin_recorder.log")
     cpu0 = _cpu_seconds(rec.pid)
     t0 = time.monotonic()
-    cmd = _module("ttbi_contact.twin", str(path), "--output", work / "twin_out", "--domain-id", domain)
-    if "--no-record" in subprocess.run(_module("ttbi_contact.twin", "--help"), env=env, capture_output=True,
+    cmd = _module("ttbi_twin.twin", str(path), "--output", work / "twin_out", "--domain-id", domain)
+    if "--no-record" in subprocess.run(_module("ttbi_twin.twin", "--help"), env=env, capture_output=True,
                                        text=True, timeout=60).stdout:
         cmd.append("--no-record")                     # the launcher's own recorder: not measured here
     run = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=3600)

@@ -1,6 +1,6 @@
 """The contact coordinator node of the twin: runs the STM loop over the two step services.
 
-    python -m ttbi_contact.coordinator_node --ros-args -p scenario:=/path/to/scenario.yaml \\
+    python -m ttbi_twin.coordinator_node --ros-args -p scenario:=/path/to/scenario.yaml \\
         [-p output:=DIR] [-p pace:=0.0] [-p peer_timeout_s:=300.0] [-p call_timeout_s:=5.0]
 
 Loads and runs its own kernels once (warm_kernels.throw_away_steps), waits for the vehicle and
@@ -8,7 +8,7 @@ track-bridge nodes (any start order; each answers the handshake only after runni
 kernels once, which on a busy machine can take minutes: hence the generous peer_timeout_s)
 and checks with the handshake that they run the same scenario; then runs the same time loop as the in-process runner
 (ttbi_contact.runner.run_simulation) with the subsystems behind ROS 2 services
-(ttbi_contact.ros_proxies), owning the clock. Publishes /clock at every sensor sample and
+(ttbi_twin.ros_proxies), owning the clock. Publishes /clock at every sensor sample and
 /ttbi/contact/wheel_rail_force at every committed step. ``pace`` 0 runs as fast as possible;
 a positive value holds simulation time to that multiple of wall time (1.0 = real time).
 Writes OUTPUT/summary.json (no bag: the recorder records the live topics) when ``output``
@@ -35,15 +35,15 @@ from ttbi_common.sample_messages import clock_message, wheel_force_message
 from ttbi_common.scenario import ScenarioError, load_scenario_file, scenario_hash
 from ttbi_common.topics import (CLOCK_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
                                 VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, WHEEL_FORCE_TOPIC)
+from ttbi_contact.run_output import write_summary
+from ttbi_contact.runner import _format_summary, run_simulation
+from ttbi_contact.simulation import build_simulation
+from ttbi_contact.stm import StaggeredTimeMarching
+from ttbi_contact.warm_kernels import throw_away_steps
 from ttbi_interfaces.msg import WheelRailForces
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 
 from .ros_proxies import LockstepExchange, PeerLost, ServiceLink, TrackBridgeProxy, VehicleProxy
-from .run_output import write_summary
-from .runner import _format_summary, run_simulation
-from .simulation import build_simulation
-from .stm import StaggeredTimeMarching
-from .warm_kernels import throw_away_steps
 
 
 PEER_TIMEOUT_S = 300.0

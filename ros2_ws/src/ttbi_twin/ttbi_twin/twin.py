@@ -1,6 +1,6 @@
 """Run the whole digital twin on one scenario: three nodes in three processes over DDS.
 
-    python -m ttbi_contact.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
+    python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
                                 [--peer-timeout S] [--call-timeout S]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
@@ -42,9 +42,8 @@ from pathlib import Path
 from ttbi_common.bag import set_bag_custom_data
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 from ttbi_common.scenario import ScenarioError, load_scenario_file
-
-from .run_output import bag_custom_data
-from .simulation import bundled_scenarios, build_simulation, resolve_scenario
+from ttbi_contact.run_output import bag_custom_data
+from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
 
 RECORDER_MODULE = "ttbi_record.recorder"
 REPAIR_MODULE = "ttbi_record.repair"
@@ -53,7 +52,7 @@ DASHBOARD_MODULE = "ttbi_dashboard.dashboard_node"
 NODE_MODULES = {
     "vehicle": "ttbi_vehicle.vehicle_node",
     "track_bridge": "ttbi_bridge.track_bridge_node",
-    "coordinator": "ttbi_contact.coordinator_node",
+    "coordinator": "ttbi_twin.coordinator_node",
 }
 
 

@@ -1,6 +1,6 @@
 """Benchmark of the twin: lockstep latency and real-time factor.
 
-    python -m ttbi_contact.twin_benchmark [--exchanges 10000] [--domain-id N] [--skip-run]
+    python -m ttbi_twin.twin_benchmark [--exchanges 10000] [--domain-id N] [--skip-run]
 
 1. Lockstep exchange latency: starts the vehicle and track-bridge nodes on the default
    scenario, puts them in the static start state, then times N exchanges of the STM loop
@@ -28,12 +28,12 @@ from rclpy.executors import SingleThreadedExecutor
 from ttbi_common.machine import cpu_model
 from ttbi_common.scenario import load_scenario_file
 from ttbi_common.topics import TRACK_BRIDGE_STEP_SERVICE, VEHICLE_STEP_SERVICE
+from ttbi_contact.runner import run_simulation
+from ttbi_contact.simulation import build_simulation, resolve_scenario
+from ttbi_contact.stm import StaggeredTimeMarching
 from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
 
 from .ros_proxies import LockstepExchange, ServiceLink, TrackBridgeProxy, VehicleProxy
-from .runner import run_simulation
-from .simulation import build_simulation, resolve_scenario
-from .stm import StaggeredTimeMarching
 from .twin import node_command, stop_process, twin_environment
 
 
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     wall_local = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        code = subprocess.run([sys.executable, "-m", "ttbi_contact.twin", str(scenario), "--output", f"{tmp}/twin",
+        code = subprocess.run([sys.executable, "-m", "ttbi_twin.twin", str(scenario), "--output", f"{tmp}/twin",
                                "--domain-id", str(args.domain_id)], env=env, capture_output=True, text=True).returncode
         wall_twin = time.perf_counter() - t0
         summary = json.loads(Path(f"{tmp}/twin/summary.json").read_text()) if code == 0 else None
