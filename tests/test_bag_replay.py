@@ -18,10 +18,10 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from ttbi_common import cdr
-from ttbi_common.bag import Rosbag2Writer
-from ttbi_dashboard.cdr_decode import decode_point_stamped
-from ttbi_record.bagfile import open_bag
+from ttbi_io import cdr
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_reader import open_bag
+from ttbi_io.cdr import decode_point_stamped
 from ttbi_record.player import plan_playback
 
 from inprocess_bag import DURATION_S, SUBSCRIBER, short_run
@@ -75,6 +75,7 @@ def test_bag_metadata_names_scenario_frequencies_and_stations(run):
     assert len(stations) >= 2 and stations["span_2_8"] == pytest.approx(16.0 / 4, abs=1e-9)
 
 
+@pytest.mark.ros
 def test_replayed_inprocess_bag_reaches_a_subscriber_with_the_dashboards_qos(run, procs, tmp_path):
     domain = _DOMAINS.fresh()
     topics = {"/ttbi/bridge/accel/span_2_8": "sensor_msgs/msg/Imu",
@@ -134,6 +135,7 @@ def test_player_replays_in_simulation_time_by_default_and_in_log_time_on_request
     assert events[0][0] == 0 and len([e for e in events if e[1] == "/clock"]) == 50
 
 
+@pytest.mark.ros
 def test_twin_bag_metadata_names_scenario_frequencies_and_stations(tmp_path):
     """The twin's bag (recorded over DDS) gets the same custom_data once its recorder stopped."""
     out = tmp_path / "twin"

@@ -1,4 +1,5 @@
-"""ttbi_common.cdr: hand-written CDR encoders, byte-for-byte equal to mcap_ros2's dynamic encoder.
+"""ttbi_io.cdr: hand-written CDR encoders, byte-for-byte equal to mcap_ros2's dynamic encoder, and
+its decoders, which read back what rosbags (an independent CDR implementation) writes.
 
 Every encoder is compared, on many randomized messages, with the encoder mcap_ros2 generates from
 the same ``ros2msg`` schema text Rosbag2Writer uses (find_message_definition + serialize_dynamic);
@@ -20,8 +21,8 @@ from mcap_ros2._cdr import CdrWriter
 from mcap_ros2._dynamic import serialize_dynamic
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from ttbi_common import cdr
-from ttbi_common.bag import Rosbag2Writer, _check_message, _parse_schema_fields, \
+from ttbi_io import cdr
+from ttbi_io.bag import Rosbag2Writer, _check_message, _parse_schema_fields, \
     find_message_definition
 
 CLOCK = "rosgraph_msgs/msg/Clock"
@@ -424,6 +425,111 @@ def test_rosbags_decodes_every_message(typestore):
         np.testing.assert_array_equal(wheel.contact_positions_m, f64(cpos[k]))
         np.testing.assert_array_equal(wheel.contact_forces_n, f64(cfrc[k]))
         assert wheel.in_contact is bool(touch[k])
+
+
+# --------------------------------------------------------------------------------------------
+# decoders: what our encoders and rosbags (little and big endian) write, read back
+# --------------------------------------------------------------------------------------------
+
+def _stamp_s(message: dict) -> float:
+    stamp = (message.get("header") or {}).get("stamp") or message.get("clock")
+    return stamp["sec"] + stamp["nanosec"] * 1e-9
+
+
+def _expected(name: str, message: dict):
+    """What the decoder of a CASES entry gives for ``message`` (the dict the case built)."""
+    t = _stamp_s(message)
+    if name == "clock":
+        return t
+    if name in ("imu", "imu_z"):
+        a = message["linear_acceleration"]
+        return (t, a["x"], a["y"], a["z"])
+    if name == "point_stamped":
+        p = message["point"]
+        return (t, p["x"], p["y"], p["z"])
+    if name == "interface_force":
+        return (t, message["total_force_n"], f64(message["positions_m"]), f64(message["forces_n"]))
+    wheels = message["wheels"]
+    return (t, [w["wheel_id"] for w in wheels], [float(w["position_m"]) for w in wheels],
+            [float(w["force_n"]) for w in wheels], [w["in_contact"] for w in wheels])
+
+
+_DECODERS = {"clock": cdr.decode_clock, "imu": cdr.decode_imu_linear_acceleration,
+             "imu_z": cdr.decode_imu_linear_acceleration, "point_stamped": cdr.decode_point,
+             "interface_force": cdr.decode_interface_force, "wheel_rail_forces": cdr.decode_wheel_rail_forces}
+
+
+def _assert_decoded(got, expected, where: str) -> None:
+    if isinstance(expected, float):
+        np.testing.assert_array_equal(got, expected, err_msg=where)
+        return
+    assert len(got) == len(expected), where
+    for g, e in zip(got, expected):
+        if isinstance(e, list) and e and isinstance(e[0], str):
+            assert g == e, where
+        else:
+            np.testing.assert_array_equal(np.asarray(g, dtype=object if isinstance(e, list) and e and
+                                                     isinstance(e[0], bool) else float), e, err_msg=where)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_decoders_read_back_what_the_encoders_and_rosbags_write(name, typestore):
+    """Every message type the project writes: our decoder on our encoder's bytes, and on the
+    bytes rosbags (an independent CDR implementation) writes for the same message, little and big
+    endian; the header stamp and frame id through the generic header readers too."""
+    msg_type, make = CASES[name]
+    rng = np.random.default_rng(zlib.crc32(b"decode " + name.encode()))
+    decode = _DECODERS[name]
+    for i in range(N_RANDOM // 5):
+        fast, message = make(rng)
+        expected = _expected(name, message)
+        parsed = typestore.deserialize_cdr(fast, msg_type)
+        for endian, data in (("ours", fast),
+                             ("rosbags LE", bytes(typestore.serialize_cdr(parsed, msg_type))),
+                             ("rosbags BE", bytes(typestore.serialize_cdr(parsed, msg_type, little_endian=False)))):
+            where = f"{name} message {i} ({endian})"
+            _assert_decoded(decode(data), expected, where)
+            if name != "clock":
+                assert cdr.decode_frame_id(data) == message["header"]["frame_id"], where
+                np.testing.assert_array_equal(cdr.decode_stamp(data), expected[0], err_msg=where)
+            stamp = parsed.clock if name == "clock" else parsed.header.stamp
+            sec, nsec = stamp.sec, stamp.nanosec
+            assert cdr.stamp_ns(data) == (sec * 1_000_000_000 + nsec if sec >= 0 and nsec < 10**9 else None), where
+        if name in ("imu", "imu_z"):
+            assert cdr.decode_imu_z(fast) == (expected[0], expected[3]) or math.isnan(expected[3])
+        if name == "point_stamped":
+            t, x, z = cdr.decode_point_stamped(fast)
+            np.testing.assert_array_equal([t, x, z], [expected[0], expected[1], expected[3]])
+
+
+def test_fixed_layout_check_accepts_every_encoded_imu_point_and_clock_and_refuses_cut_ones():
+    rng = np.random.default_rng(5)
+    for name in ("clock", "imu_z", "imu", "point_stamped"):
+        msg_type, make = CASES[name]
+        for _ in range(50):
+            data, _ = make(rng)
+            assert cdr.fixed_layout_ok(msg_type, data), name
+            assert not cdr.fixed_layout_ok(msg_type, data[:-1]), name
+            assert not cdr.fixed_layout_ok(msg_type, data + b"\x00"), name
+    assert not cdr.fixed_layout_ok(IFORCE, cdr.encode_interface_force(0, 0, "b", 1.0, [], []))
+
+
+@pytest.mark.parametrize("cut", [0, 3, 11, 15, 20, 60])
+def test_decoders_refuse_cut_bytes_with_cdr_error(cut):
+    messages = {cdr.decode_imu_z: cdr.encode_imu_z(1, 2, "bridge/a", 0.5),
+                cdr.decode_point: cdr.encode_point_stamped(1, 2, "bridge", 1.0, 2.0, 3.0),
+                cdr.decode_interface_force: cdr.encode_interface_force(1, 2, "bridge", 3.0, [1.0, 2.0], [4.0, 5.0]),
+                cdr.decode_wheel_rail_forces: cdr.encode_wheel_rail_forces(
+                    1, 2, "track", ["w0", "w1"], [0.0, 1.0], [5.0, 6.0], [1, 1], [[0.0], [1.0]], [[5.0], [6.0]],
+                    [True, True])}
+    for decode, data in messages.items():
+        if cut < len(data):
+            with pytest.raises(cdr.CdrError):
+                decode(data[:cut])
+    with pytest.raises(cdr.CdrError):
+        cdr.decode_wheel_rail_forces(cdr.encode_wheel_rail_forces(0, 0, "t", ["\u00e9"], [0.0], [0.0], [0], [[]], [[]],
+                                                                  [False]).replace("\u00e9".encode(), b"\xff\xfe"),
+                                     errors="strict")
 
 
 # --------------------------------------------------------------------------------------------

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from ttbi_dashboard import dashboard_command
-from ttbi_dashboard.cdr_decode import decode_imu_z
+from ttbi_io.cdr import decode_imu_z
 
 from ros_processes import DomainIds, ros_env
 
@@ -61,7 +61,7 @@ def start_dashboard(procs, domain, name="dashboard", **options):
 def start_source(procs, domain, tmp_path, name="source", *, over=2, over_peak=4.2, duration=2.0, seed=0,
                  rate=1000.0, linger=600.0, channels=8):
     out = tmp_path / f"{name}.npz"
-    cmd = [sys.executable, "-m", "ttbi_dashboard.synthetic_source", "--channels", str(channels),
+    cmd = [sys.executable, "-m", "ttbi_io.synthetic", "deck", "--channels", str(channels),
            "--duration", str(duration), "--rate", str(rate), "--seed", str(seed), "--output", str(out),
            "--wait-subscribers", "300", "--linger", str(linger)]
     if over is not None:
@@ -164,6 +164,8 @@ def assert_peaks_shown(page, pub):
 
 # --- 1. known data: traces, peaks, the channel over the limit, a screenshot -----------------------------
 
+@pytest.mark.browser
+@pytest.mark.ros
 def test_page_shows_the_true_peak_and_marks_the_channel_over_the_limit(procs, page, tmp_path):
     domain = fresh_domain()
     _, port = start_dashboard(procs, domain)
@@ -203,6 +205,8 @@ def test_page_shows_the_true_peak_and_marks_the_channel_over_the_limit(procs, pa
     assert page.errors == []
 
 
+@pytest.mark.browser
+@pytest.mark.ros
 def test_page_follows_the_live_twin(procs, page, tmp_path):
     domain = fresh_domain()
     from ttbi_contact.simulation import resolve_scenario
@@ -229,6 +233,8 @@ def test_page_follows_the_live_twin(procs, page, tmp_path):
 
 # --- 2. start order and a restarted source ---------------------------------------------------------------
 
+@pytest.mark.browser
+@pytest.mark.ros
 def test_dashboard_started_first_then_a_restarted_source(procs, page, tmp_path):
     domain = fresh_domain()
     _, port = start_dashboard(procs, domain)
@@ -313,6 +319,7 @@ async def _ws_oversized(port):
             return conn.close_code
 
 
+@pytest.mark.ros
 def test_loopback_only_404_elsewhere_and_malformed_messages_do_not_crash_the_node(procs, tmp_path):
     domain = fresh_domain()
     node, port = start_dashboard(procs, domain)
@@ -354,6 +361,7 @@ def test_loopback_only_404_elsewhere_and_malformed_messages_do_not_crash_the_nod
     assert "Traceback" not in procs.log("dashboard")
 
 
+@pytest.mark.ros
 def test_a_taken_port_is_a_clear_error(procs):
     domain = fresh_domain()
     _, port = start_dashboard(procs, domain)
@@ -418,6 +426,7 @@ async def _foxglove_client(port, want_topic, timeout_s=60.0, resubscribe_s=3.0):
     return selected, server_info, channels, payload
 
 
+@pytest.mark.ros
 def test_foxglove_client_gets_the_channel_list_and_cdr_messages(procs, tmp_path):
     domain = fresh_domain()
     node, _ = start_dashboard(procs, domain, foxglove_port=0)

@@ -14,12 +14,12 @@ import urllib.request
 import numpy as np
 import pytest
 
-from ttbi_common import cdr
 from ttbi_dashboard import dashboard_command
 from ttbi_dashboard.aggregator import Aggregator, BucketSeries, Cursor
-from ttbi_dashboard.cdr_decode import (CdrError, decode_clock, decode_imu_z, decode_point_stamped, decode_stamp,
-                                       decode_wheel_rail_forces)
 from ttbi_dashboard.dashboard_node import build_parser, split_ros_args
+from ttbi_io import cdr
+from ttbi_io.cdr import (CdrError, decode_clock, decode_imu_z, decode_point_stamped, decode_stamp,
+                         decode_wheel_rail_forces)
 
 
 # --- CDR ------------------------------------------------------------------------------------------------

@@ -15,11 +15,12 @@ import re
 import sys
 import time
 
+import pytest
 from rclpy.serialization import deserialize_message
 
 from ttbi_dashboard import dashboard_command
 from ttbi_dashboard.ws_subprotocol import rewrite_protocol_header
-from ttbi_record.bagfile import open_bag
+from ttbi_io.bag_reader import open_bag
 from ttbi_record.rosutil import message_class
 
 from inprocess_bag import short_run
@@ -75,6 +76,7 @@ async def _collect(port, want, timeout_s=300.0):
     return selected, channels, got
 
 
+@pytest.mark.ros
 def test_lichtblick_style_client_gets_every_ttbi_topic_of_a_replayed_inprocess_bag(procs, tmp_path):
     run = short_run(tmp_path / "inprocess")
     bag = open_bag(run / "bag")

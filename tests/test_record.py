@@ -4,7 +4,7 @@ Every test runs its processes with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a
 its own (60..79, offset by this run's process id so that two runs on one machine do not share a
 domain), stops only the processes it started, by PID, and cleans up in a fixture finaliser.
 
-Sources of messages: ``synthetic_source`` (ttbi_record.synthetic publishers, values known
+Sources of messages: ``synthetic_source`` (ttbi_io.synthetic twin publishers, values known
 exactly) and ``live_twin_source`` (the three twin nodes on the sprung-mass scenario; the values
 are those of the in-process runner's bag, byte for byte). Both return a Source with the
 process to wait for and the expected messages, so a test switches between them in one line.
@@ -19,16 +19,18 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
-from ttbi_common.bag import Rosbag2Writer
-from ttbi_common import cdr
-from ttbi_record import synthetic
-from ttbi_record.bagfile import TruncatedBagError, open_bag
+from ttbi_io import cdr, synthetic
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_reader import TruncatedBagError, open_bag
 from ttbi_record.player import plan_playback
 
 from ros_processes import DomainIds, bag_metadata_counts, wait_until, ros_env
+
+pytestmark = [pytest.mark.ros]
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -70,13 +72,13 @@ class Source:
 
 def synthetic_source(procs, domain: int, tmp_path: Path, samples: int = 400, rate: float = 1000.0,
                      extra=()) -> Source:
-    """The synthetic twin publishers (ttbi_record.synthetic twin), transient-local like the twin."""
+    """The synthetic twin publishers (ttbi_io.synthetic twin), transient-local like the twin."""
     topics = synthetic.twin_topics()
     expected = {t: (ty, []) for t, ty in topics.items()}
     for k in range(samples):
         for topic, data in synthetic.twin_sample(k, rate):
             expected[topic][1].append(data)
-    proc = procs.start("source", module("ttbi_record.synthetic", "twin", "--samples", samples, "--rate", rate,
+    proc = procs.start("source", module("ttbi_io.synthetic", "twin", "--samples", samples, "--rate", rate,
                                         *extra), ros_env(domain))
     return Source(proc, expected, timeout=60.0)
 

@@ -1,5 +1,5 @@
 """Analysis and bad input of the bag tools: bags with known signals are
-written in the test (ttbi_common.bag + ttbi_common.cdr), the tools run as a user runs them.
+written in the test (ttbi_io.bag + ttbi_io.cdr), the tools run as a user runs them.
 No DDS traffic: the player and recorder refuse bad input before they start ROS.
 """
 
@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ttbi_common import cdr
-from ttbi_common.bag import Rosbag2Writer
+from ttbi_io import cdr
+from ttbi_io.bag import Rosbag2Writer
 from ttbi_record.analyse import analyse_bag
-from ttbi_record.bagfile import (BagNotFoundError, NotAnMcapError, TruncatedBagError, UnknownTopicError,
+from ttbi_io.bag_reader import (BagNotFoundError, NotAnMcapError, TruncatedBagError, UnknownTopicError,
                                  match_topics, open_bag)
 from ttbi_record.signals import en1990_cutoff_hz, en1990_gain
 
@@ -121,10 +121,8 @@ def test_en1990_filtered_peak_is_attenuated_as_the_filter_says(sine_bag):
 
 
 def test_cutoff_follows_f1_and_f3_from_the_bag_or_a_run_summary(tmp_path):
-    from ttbi_record.recorder import RecordingBag
-
-    with RecordingBag(tmp_path / "meta") as w:               # recorder --meta bridge_f1_Hz=.. bridge_f3_Hz=..
-        w.add_mcap_metadata("ttbi", {"bridge_f1_Hz": 40.0, "bridge_f3_Hz": 55.0})
+    with Rosbag2Writer(tmp_path / "meta", crash_safe=True) as w:   # recorder --meta bridge_f1_Hz=.. bridge_f3_Hz=..
+        w.add_mcap_metadata("ttbi", {"bridge_f1_Hz": 40.0, "bridge_f3_Hz": 55.0}, write_now=True)
         w.add_topic(LOW[0], "sensor_msgs/msg/Imu")
         x = sine(LOW[1], LOW[2], 1000)
         for k in range(1000):

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ttbi_common</exec_depend>
+  <exec_depend>ttbi_io</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ttbi_interfaces</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

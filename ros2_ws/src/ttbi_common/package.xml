@@ -3,7 +3,7 @@
 <package format="3">
   <name>ttbi_common</name>
   <version>0.1.0</version>
-  <description>Shared numerics for the TTBI twin: Newmark integrator, scenario loading and validation, rosbag2/MCAP writing.</description>
+  <description>Shared numerics for the TTBI twin: Newmark integrator, scenario loading and validation, physical constants, the output-folder lock.</description>
   <maintainer email="ttbi-dev@example.com">TTBI developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -22,6 +22,5 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'dashboard_node = ttbi_dashboard.dashboard_node:main',
-        'synthetic_source = ttbi_dashboard.synthetic_source:main',
     ]},
 )

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ttbi_common</exec_depend>
+  <exec_depend>ttbi_io</exec_depend>
   <exec_depend>ttbi_contact</exec_depend>
   <exec_depend>ttbi_record</exec_depend>
   <exec_depend>ttbi_studies</exec_depend>

@@ -22,12 +22,12 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ttbi_common.newmark import newmark_parameters
-from ttbi_common.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_indices, as_numpy,
-                                     create_sensor_publisher, float_array, guarded_step, load_node_scenario,
-                                     spin_node, warm_up_kernels)
-from ttbi_common.sample_messages import bridge_sample_messages
-from ttbi_common.topics import (INTERFACE_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
-                                accel_topic, displacement_topic)
+from ttbi_io.constants import (INTERFACE_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
+                               accel_topic, displacement_topic)
+from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_indices, as_numpy,
+                                 create_sensor_publisher, float_array, guarded_step, load_node_scenario,
+                                 spin_node, warm_up_kernels)
+from ttbi_io.sample_messages import bridge_sample_messages
 from ttbi_interfaces.msg import InterfaceForce
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep
 

@@ -28,13 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.bag import SENSOR_QOS_PROFILE, Rosbag2Writer
-from ttbi_common.sample_messages import (bridge_sample_messages, clock_message, vehicle_sample_messages,
-                                         wheel_force_message)
 from ttbi_common.scenario import scenario_hash
-from ttbi_common.topics import (CLOCK_TOPIC, CLOCK_TYPE, IMU_TYPE, INTERFACE_FORCE_TYPE, INTERFACE_TOPIC,
-                                POINT_TYPE, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, accel_topic, body_accel_topic,
-                                displacement_topic, split_ns)
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.cdr import split_ns
+from ttbi_io.constants import (CLOCK_TOPIC, CLOCK_TYPE, IMU_TYPE, INTERFACE_FORCE_TYPE, INTERFACE_TOPIC,
+                               POINT_TYPE, SENSOR_QOS_PROFILE, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, accel_topic,
+                               body_accel_topic, displacement_topic)
+from ttbi_io.sample_messages import (bridge_sample_messages, clock_message, vehicle_sample_messages,
+                                     wheel_force_message)
 
 from .force_filter import max_lowpass_force_N
 

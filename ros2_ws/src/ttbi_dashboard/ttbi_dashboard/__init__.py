@@ -1,10 +1,10 @@
 """Live monitoring dashboard of the TTBI twin's bridge accelerometers (docs/dashboard.md).
 
-Modules: dashboard_node (the rclpy node and its command line), aggregator (min/max buckets and
-running statistics, ROS-free), web (tornado HTTP + WebSocket server), cdr_decode (fields read
-from serialized messages), foxglove_bridge (the topics over the Foxglove WebSocket protocol),
-synthetic_source (a publisher of known data for tests and benchmarks), benchmark (latency from
-publication to the browser), launch (``dashboard_command`` for launchers).
+Modules: dashboard_node (the command line), node (the rclpy node), aggregator (min/max buckets
+and running statistics, ROS-free), web (tornado HTTP + WebSocket server), foxglove_bridge (the
+topics over the Foxglove WebSocket protocol), benchmark (latency from publication to the
+browser), launch (``dashboard_command`` for launchers). The fields of the serialized messages
+are read with ttbi_io.cdr; known data for tests and benchmarks come from ttbi_io.synthetic deck.
 """
 
 from .launch import DEFAULT_PORT, dashboard_command

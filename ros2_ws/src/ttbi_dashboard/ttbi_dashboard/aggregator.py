@@ -32,12 +32,13 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from ttbi_io.constants import EN1990_BALLASTED_LIMIT_MPS2, EN1990_DIRECT_FASTENED_LIMIT_MPS2
+
 __all__ = ["Aggregator", "BucketSeries", "Cursor", "EN1990_A2_BALLASTED_MPS2"]
 
-#: EN 1990 Annex A2 (A2.4.4.2.1): peak deck acceleration limit for ballasted track, m/s^2.
-EN1990_A2_BALLASTED_MPS2 = 3.5
-#: ... and for direct fastened (ballastless) track.
-EN1990_A2_DIRECT_FASTENED_MPS2 = 5.0
+#: EN 1990 Annex A2 (A2.4.4.2.1): peak deck acceleration limits, m/s^2 (ttbi_io.constants).
+EN1990_A2_BALLASTED_MPS2 = EN1990_BALLASTED_LIMIT_MPS2
+EN1990_A2_DIRECT_FASTENED_MPS2 = EN1990_DIRECT_FASTENED_LIMIT_MPS2
 
 # Tolerance for "time went backwards" (s): a sample stamped earlier than the last one of the
 # same channel by more than this starts a new run.

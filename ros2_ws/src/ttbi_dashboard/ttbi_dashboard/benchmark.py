@@ -6,7 +6,7 @@
 Starts the dashboard node, a headless Chromium (Debian's /usr/bin/chromium driven by
 Playwright) on the page with ``?bench`` (the page then logs, for every frame it draws, the
 wall time right after drawing and the newest simulation time present on every channel), and
-the synthetic source (synthetic_source.py) publishing ``--channels`` accelerometers plus their
+the synthetic source (ttbi_io.synthetic deck) publishing ``--channels`` accelerometers plus their
 displacements, /clock and ``--wheel-messages`` wheel-rail force messages per sample, at
 ``--rate`` samples per wall second, recording the wall time just before each sample's first
 message. A sample's latency = wall time of the first drawn frame that holds that sample on
@@ -107,7 +107,7 @@ def run(rate: float, duration: float, channels: int, wheel_messages: int, domain
                 page.wait_for_function("window.ttbi.frame !== null", timeout=30_000)
                 out = tmp / "published.npz"
                 source = subprocess.Popen(
-                    [sys.executable, "-m", "ttbi_dashboard.synthetic_source", "--channels", str(channels),
+                    [sys.executable, "-m", "ttbi_io.synthetic", "deck", "--channels", str(channels),
                      "--duration", str(duration), "--rate", str(rate), "--wheel-messages", str(wheel_messages),
                      "--output", str(out), "--wait-subscribers", "30", "--linger", "5"], env=env,
                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

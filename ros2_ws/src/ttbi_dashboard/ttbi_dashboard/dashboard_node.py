@@ -27,19 +27,12 @@ from __future__ import annotations
 
 import argparse
 import logging
-import math
 import os
 import signal
 import sys
 import threading
 
-from .aggregator import EN1990_A2_BALLASTED_MPS2, Aggregator
-from .cdr_decode import (CdrError, decode_clock, decode_imu_z, decode_point_stamped, decode_stamp,
-                         decode_wheel_rail_forces)
-
-ACCEL_PREFIX = "/ttbi/bridge/accel/"
-DISP_PREFIX = "/ttbi/bridge/displacement/"
-DRAIN_MAX = 500          # messages taken per callback beyond the one the executor hands over
+from ttbi_io.constants import EN1990_BALLASTED_LIMIT_MPS2
 
 # name -> (default, CLI flag, help)
 PARAMETERS = {
@@ -47,7 +40,7 @@ PARAMETERS = {
     "port": (8765, "--port", "web server port (default 8765; 0 picks a free one, printed at start)"),
     "window_s": (2.0, "--window", "rolling window of the traces, s of simulation time (default 2.0)"),
     "buckets": (800, "--buckets", "min/max buckets per window and channel (default 800)"),
-    "limit_mps2": (EN1990_A2_BALLASTED_MPS2, "--limit",
+    "limit_mps2": (EN1990_BALLASTED_LIMIT_MPS2, "--limit",
                    "deck acceleration limit, m/s^2 (default 3.5: EN 1990 A2, ballasted track; 5.0 for direct fastened)"),
     "frame_rate_hz": (20.0, "--frame-rate", "frames per second to each browser (default 20)"),
     "stale_s": (2.0, "--stale", "wall s without a sample before the page says 'no data' (default 2)"),
@@ -93,177 +86,10 @@ def bridge_length_from_scenario(path: str) -> float:
         raise ValueError(f"{path}: no bridge.length_m") from None
 
 
-def message_class(type_name: str):
-    """The generated Python class of 'pkg/msg/Name' (importing ``pkg.msg``, as
-    rosidl_runtime_py.utilities.get_message does; that package is not among the ROS wheels),
-    or None."""
-    import importlib
-    parts = type_name.split("/")
-    if len(parts) != 3 or parts[1] != "msg":
-        return None
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2], None)
-    except ImportError:
-        return None
-
-
 def _make_node_class():
-    """The node class (defined late so that ``--help`` works without importing rclpy)."""
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rosgraph_msgs.msg import Clock
-    from ttbi_common.topics import CLOCK_TOPIC, IMU_TYPE, POINT_TYPE, WHEEL_FORCE_TOPIC
-
-    from geometry_msgs.msg import PointStamped
-    from sensor_msgs.msg import Imu
-    from ttbi_interfaces.msg import WheelRailForces
-
-    # Reliable + transient-local, as the twin publishes: all samples (the shown peak is the
-    # true peak), and the recent history of a run already going. Keep-last: a reader never
-    # makes a writer wait.
-    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    types = {IMU_TYPE: Imu, POINT_TYPE: PointStamped}
-
-    class DashboardNode(Node):
-        def __init__(self, parameter_overrides=None):
-            super().__init__("ttbi_dashboard", parameter_overrides=parameter_overrides or [])
-            for name, (default, _, _) in PARAMETERS.items():
-                self.declare_parameter(name, default)
-            p = {name: self.get_parameter(name).value for name in PARAMETERS}
-            self.params = p
-            length = float(p["bridge_length_m"])
-            if length <= 0 and p["scenario"]:
-                length = bridge_length_from_scenario(p["scenario"])
-            self.aggregator = Aggregator(window_s=float(p["window_s"]), buckets=int(p["buckets"]),
-                                         limit_mps2=float(p["limit_mps2"]), stale_s=float(p["stale_s"]),
-                                         bridge_length_m=length)
-            self.foxglove = None
-            if int(p["foxglove_port"]) >= 0:
-                from .foxglove_bridge import FoxgloveBridge
-                self.foxglove = FoxgloveBridge(p["foxglove_host"], int(p["foxglove_port"]))
-                self.get_logger().info(f"foxglove: ws://{p['foxglove_host']}:{self.foxglove.port} "
-                                       "(subprotocols foxglove.sdk.v1 and foxglove.websocket.v1)")
-            self.subs = {}
-            self._subscribe(CLOCK_TOPIC, Clock, self.on_clock, "rosgraph_msgs/msg/Clock")
-            self._subscribe(WHEEL_FORCE_TOPIC, WheelRailForces, self.on_wheels, "ttbi_interfaces/msg/WheelRailForces")
-            self.discover()
-            self.create_timer(float(p["discovery_period_s"]), self.discover)
-
-        # ---------------------------------------------------------- subscriptions
-        def _subscribe(self, topic, msg_cls, callback, type_name) -> None:
-            self.subs[topic] = self._draining_subscription(msg_cls, topic, callback)
-            if self.foxglove is not None:
-                self.foxglove.add_topic(topic, type_name)
-
-        def _draining_subscription(self, msg_cls, topic, callback):
-            """A raw subscription whose callback also takes what else is queued (up to DRAIN_MAX).
-
-            The executor takes one message per subscription per wait; with ~20 topics at the twin's
-            full rate the wait set is rebuilt for every message and the node tops out at a few
-            thousand messages a second. Taking the queue in the callback: tens of thousands.
-            """
-            holder = []
-
-            def on_message(data):
-                callback(data)
-                sub = holder[0]
-                for _ in range(DRAIN_MAX):
-                    with sub.handle:
-                        taken = sub.handle.take_message(sub.msg_type, True)
-                    if taken is None:
-                        break
-                    callback(taken[0])
-
-            holder.append(self.create_subscription(msg_cls, topic, on_message, qos, raw=True))
-            return holder[0]
-
-        def discover(self) -> None:
-            for topic, type_names in self.get_topic_names_and_types():
-                if topic in self.subs:
-                    continue
-                if topic.startswith(ACCEL_PREFIX) and IMU_TYPE in type_names:
-                    station = topic[len(ACCEL_PREFIX):]
-                    self.aggregator.channel(station, topic)
-                    self._subscribe(topic, Imu, lambda data, s=station, tp=topic: self.on_accel(s, tp, data),
-                                    IMU_TYPE)
-                elif topic.startswith(DISP_PREFIX) and POINT_TYPE in type_names:
-                    station = topic[len(DISP_PREFIX):]
-                    self._subscribe(topic, PointStamped, lambda data, s=station, tp=topic: self.on_disp(s, tp, data),
-                                    POINT_TYPE)
-                elif self.foxglove is not None and topic.startswith("/ttbi/") and len(type_names) == 1:
-                    self._forward_only(topic, type_names[0])
-                else:
-                    continue
-                self.get_logger().info(f"subscribed to {topic}")
-
-        def _forward_only(self, topic: str, type_name: str) -> None:
-            """A /ttbi topic the page does not show (body accelerations, interface force): Foxglove only."""
-            msg_cls = message_class(type_name)
-            if msg_cls is None:
-                self.get_logger().warning(f"foxglove: not forwarding {topic}: no Python class for {type_name}")
-            if msg_cls is None or not self.foxglove.add_topic(topic, type_name):
-                self.subs[topic] = None            # do not try again
-                return
-
-            def forward(data, tp=topic):
-                try:
-                    t = decode_stamp(data)
-                except CdrError:
-                    t = None
-                self._fox(tp, data, t)
-
-            self.subs[topic] = self._draining_subscription(msg_cls, topic, forward)
-
-        # ---------------------------------------------------------- callbacks (executor thread)
-        def _fox(self, topic, data, t) -> None:
-            if self.foxglove is not None:
-                self.foxglove.log(topic, data, None if t is None or t < 0 else int(round(t * 1e9)))
-
-        def _bad(self, topic, exc) -> None:
-            self.aggregator.decode_errors += 1
-            if self.aggregator.decode_errors <= 5:
-                self.get_logger().warning(f"{topic}: cannot decode a message: {exc}")
-
-        def on_accel(self, station, topic, data) -> None:
-            try:
-                t, a = decode_imu_z(data)
-            except CdrError as exc:
-                return self._bad(topic, exc)
-            self.aggregator.add_accel(station, t, a, topic)
-            self._fox(topic, data, t)
-
-        def on_disp(self, station, topic, data) -> None:
-            try:
-                t, x, z = decode_point_stamped(data)
-            except CdrError as exc:
-                return self._bad(topic, exc)
-            if math.isfinite(x) and math.isfinite(z):
-                self.aggregator.add_disp(station, t, x, z)
-            self._fox(topic, data, t)
-
-        def on_clock(self, data) -> None:
-            try:
-                t = decode_clock(data)
-            except CdrError as exc:
-                return self._bad("/clock", exc)
-            self.aggregator.add_clock(t)
-            self._fox(CLOCK_TOPIC, data, t)
-
-        def on_wheels(self, data) -> None:
-            try:
-                t, ids, xs, fs, touch = decode_wheel_rail_forces(data)
-            except CdrError as exc:
-                return self._bad(WHEEL_FORCE_TOPIC, exc)
-            if all(math.isfinite(v) for v in xs) and all(math.isfinite(v) for v in fs):
-                self.aggregator.add_wheels(t, ids, xs, fs, touch)
-            self._fox(WHEEL_FORCE_TOPIC, data, t)
-
-        def destroy_node(self):
-            if self.foxglove is not None:
-                self.foxglove.stop()
-                self.foxglove = None
-            return super().destroy_node()
+    """The node class (in ttbi_dashboard.node, imported late so that ``--help`` works without
+    importing rclpy)."""
+    from .node import DashboardNode
 
     return DashboardNode
 

@@ -3,7 +3,7 @@
 The dashboard node hands every serialized (CDR) message it receives to ``FoxgloveBridge.log``;
 the bridge forwards the bytes unchanged on a Foxglove channel of the same topic name, with
 message encoding ``cdr`` and the type's full ``ros2msg`` definition as schema (from
-ttbi_common.bag.find_message_definition: the same text a rosbag2 MCAP file stores), so
+ttbi_io.msg_definitions.find_message_definition: the same text a rosbag2 MCAP file stores), so
 Foxglove decodes them as it would a ROS 2 bag. Log times are the messages' simulation time
 (header.stamp, or the clock for /clock), so plots share the twin's time axis.
 
@@ -50,7 +50,7 @@ class FoxgloveBridge:
 
     @staticmethod
     def _definition(msg_type: str) -> bytes:
-        from ttbi_common.bag import find_message_definition
+        from ttbi_io.msg_definitions import find_message_definition
         return find_message_definition(msg_type).encode("utf-8")
 
     def add_topic(self, topic: str, msg_type: str) -> bool:

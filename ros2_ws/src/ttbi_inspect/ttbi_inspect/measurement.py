@@ -16,8 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ttbi_common.scenario import ScenarioError
-from ttbi_common.topics import accel_topic, displacement_topic
-from ttbi_record.bagfile import BagReadError, open_bag
+from ttbi_io.bag_reader import BagReadError, open_bag
+from ttbi_io.constants import accel_topic, displacement_topic
 from ttbi_record.decode import vector_series
 
 from .detect import MIN_SAMPLE_RATE_HZ

@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.bag import Rosbag2Writer
-from ttbi_common.cdr import encode_imu_z, encode_point_stamped
 from ttbi_common.scenario import load_scenario_file
-from ttbi_common.topics import IMU_TYPE, POINT_TYPE, accel_topic, displacement_topic, split_ns
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.cdr import encode_imu_z, encode_point_stamped, split_ns
+from ttbi_io.constants import IMU_TYPE, POINT_TYPE, accel_topic, displacement_topic
 
 BASE_SCENARIO = "paper_calibrated_140kmh_rssi_quarter"
 TRACK_MARGIN_M = 6.0          # simulator needs 5 m of modelled track beyond the wheels (simulation.py)

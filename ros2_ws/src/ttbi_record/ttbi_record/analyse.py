@@ -36,14 +36,17 @@ from pathlib import Path
 
 import numpy as np
 
-from .bagfile import Bag, BagReadError, UnknownTopicError, match_topics, open_bag, topic_pattern
-from .decode import (IMU_TYPE, WHEEL_FORCES_TYPE, Decoders, DecodeError, flatten, malformed, vector_series,
-                     wheel_force_series)
-from .signals import BALLASTED_LIMIT_MPS2, DIRECT_FASTENING_LIMIT_MPS2, en1990_cutoff_hz, sensor_figures
+from ttbi_io.bag_reader import Bag, BagReadError, UnknownTopicError, match_topics, open_bag, topic_pattern
+from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, BODY_ACCEL_SUFFIX, DECK_ACCEL_PATTERN, EN1990_BALLASTED_LIMIT_MPS2,
+                               EN1990_DIRECT_FASTENED_LIMIT_MPS2, IMU_TYPE, VEHICLE_TOPIC_PREFIX, WHEEL_FORCE_TOPIC,
+                               WHEEL_FORCES_TYPE)
+
+from .decode import Decoders, DecodeError, flatten, malformed, vector_series_many, wheel_force_series
+from .signals import en1990_cutoff_hz, sensor_figures
 
 DEFAULT_F1_HZ = 5.53
 DEFAULT_F3_HZ = 47.9
-DEFAULT_DECK_TOPICS = ("/ttbi/bridge/accel/*",)
+DEFAULT_DECK_TOPICS = (DECK_ACCEL_PATTERN,)
 
 
 class AnalysisError(BagReadError):
@@ -78,9 +81,9 @@ def bridge_frequencies(bag: Bag, f1: float | None, f3: float | None) -> tuple[fl
 
 def sensor_name(topic: str) -> str:
     parts = [p for p in topic.split("/") if p]
-    if topic.startswith("/ttbi/bridge/accel/") and len(parts) == 4:
+    if topic.startswith(ACCEL_TOPIC_PREFIX) and len(parts) == 4:
         return parts[-1]
-    if topic.startswith("/ttbi/vehicle/") and parts[-1] == "body_accel":
+    if topic.startswith(VEHICLE_TOPIC_PREFIX) and parts[-1] == BODY_ACCEL_SUFFIX.strip("/"):
         return f"{parts[-2]}_body"
     return "__".join(parts) or "root"
 
@@ -101,15 +104,17 @@ def accelerometer_topics(bag: Bag, patterns) -> list[str]:
 
 
 def analyse_bag(bag: Bag, topics=None, deck_topics=DEFAULT_DECK_TOPICS, f1=None, f3=None,
-                limit=BALLASTED_LIMIT_MPS2, axis="z", order=4, peaks=3, segment=None) -> dict:
+                limit=EN1990_BALLASTED_LIMIT_MPS2, axis="z", order=4, peaks=3, segment=None) -> dict:
     """Figures of every accelerometer and the wheel-rail forces; raises BagReadError subclasses."""
     f1, f3, source = bridge_frequencies(bag, f1, f3)
     deck_rx = [topic_pattern(p) for p in deck_topics]
     decoders = Decoders(bag)
     col = "xyz".index(axis)
     sensors, series = [], {}
-    for topic in accelerometer_topics(bag, topics):
-        t, _log, v = vector_series(bag, topic, decoders)
+    chosen = accelerometer_topics(bag, topics)
+    all_series = vector_series_many(bag, chosen, decoders)        # one read of the bag
+    for topic in chosen:
+        t, _log, v = all_series[topic]
         deck = any(rx.match(topic) for rx in deck_rx)
         fig = sensor_figures(topic, t, v[:, col], f1, f3, limit if deck else None, order, peaks, segment)
         sensors.append(fig)
@@ -226,12 +231,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--topics", nargs="+", default=None, metavar="PATTERN",
                    help="accelerometer topics to analyse (default: every sensor_msgs/Imu topic)")
     p.add_argument("--deck-topics", nargs="+", default=list(DEFAULT_DECK_TOPICS), metavar="PATTERN",
-                   help="which of them are bridge deck sensors (EN 1990 verdict); default '/ttbi/bridge/accel/*'")
+                   help=f"which of them are bridge deck sensors (EN 1990 verdict); default '{DECK_ACCEL_PATTERN}'")
     p.add_argument("--f1", type=float, default=None, help="first natural frequency of the bridge, Hz")
     p.add_argument("--f3", type=float, default=None, help="third natural frequency of the bridge, Hz")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--track", choices=("ballasted", "direct"), default="ballasted",
-                   help="deck limit: ballasted 3.5 m/s^2 (default), direct fastening 5.0 m/s^2")
+                   help=f"deck limit: ballasted {EN1990_BALLASTED_LIMIT_MPS2} m/s^2 (default), direct fastening "
+                        f"{EN1990_DIRECT_FASTENED_LIMIT_MPS2} m/s^2")
     g.add_argument("--limit", type=float, default=None, help="deck acceleration limit, m/s^2")
     p.add_argument("--axis", choices=("x", "y", "z"), default="z", help="Imu linear_acceleration axis (default z)")
     p.add_argument("--order", type=int, default=4, help="Butterworth order of the EN 1990 low-pass (default 4)")
@@ -255,7 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     limit = args.limit if args.limit is not None else (
-        DIRECT_FASTENING_LIMIT_MPS2 if args.track == "direct" else BALLASTED_LIMIT_MPS2)
+        EN1990_DIRECT_FASTENED_LIMIT_MPS2 if args.track == "direct" else EN1990_BALLASTED_LIMIT_MPS2)
     for name in ("f1", "f3"):
         v = getattr(args, name)
         if v is not None and not v > 0:
@@ -346,7 +352,7 @@ def _plan_plots(folder: Path, a: dict, b: dict | None, labels, order: int):
         planned.append((folder / f"accel_{sensor_name(s.topic)}.png",
                         lambda p, s=s, t=t, x=x: plots.sensor_plot(p, s.topic, t, x, s, order)))
     for topic, (t, ids, F) in a["forces"].items():
-        name = "wheel_rail_force" if topic == "/ttbi/contact/wheel_rail_force" else file_stem(topic)
+        name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
         planned.append((folder / f"{name}.png", lambda p, t=t, ids=ids, F=F, topic=topic:
                         plots.wheel_force_plot(p, t, ids, F, topic)))
     if b is not None:
@@ -358,14 +364,14 @@ def _plan_plots(folder: Path, a: dict, b: dict | None, labels, order: int):
                             lambda p, s=s, series=series: plots.compare_sensor_plot(
                                 p, s.topic, series, a["cutoff_hz"], s.limit, order)))
         for topic, (t, ids, F) in b["forces"].items():      # the second bag's forces against time
-            name = "wheel_rail_force" if topic == "/ttbi/contact/wheel_rail_force" else file_stem(topic)
+            name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
             planned.append((folder / f"{name}_{labels[1]}.png", lambda p, t=t, ids=ids, F=F, topic=topic:
                             plots.wheel_force_plot(p, t, ids, F, f"{topic} [{labels[1]}]")))
         for topic in a["forces"]:
             if topic in b["forces"]:
                 series = [(labels[0], a["forces"][topic][0], a["forces"][topic][2]),
                           (labels[1], b["forces"][topic][0], b["forces"][topic][2])]
-                name = "wheel_rail_force" if topic == "/ttbi/contact/wheel_rail_force" else file_stem(topic)
+                name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
                 planned.append((folder / f"compare_{name}.png",
                                 lambda p, series=series: plots.compare_wheel_force_plot(p, series)))
     return planned

@@ -37,7 +37,8 @@ import numpy as np
 
 from ttbi_common.machine import cpu_model
 
-from .bagfile import open_bag
+from ttbi_io.bag_reader import open_bag
+from ttbi_io.cdr import decode_frame_id
 
 
 def _env(domain: int) -> dict:
@@ -122,7 +123,7 @@ def flood(rate: float, seconds: float, domain: int, work: Path, run: int = 0) ->
     _stop(rec)
     published = json.loads(pub.stdout.strip().splitlines()[-1]) if pub.stdout.strip() else {}
     b = open_bag(bag)
-    seqs = np.array([int(_frame_id(m.data)) for m in b.messages()], dtype=np.int64)
+    seqs = np.array([int(decode_frame_id(m.data)) for m in b.messages()], dtype=np.int64)
     recorded = int(seqs.size)
     unique = np.unique(seqs)
     lat = np.array([m.log_time - m.publish_time for m in b.messages()], dtype=float) / 1e6
@@ -136,11 +137,6 @@ def flood(rate: float, seconds: float, domain: int, work: Path, run: int = 0) ->
         "latency_ms_p99": float(np.percentile(lat, 99)) if lat.size else float("nan"),
         "bag_bytes": sum(f.stat().st_size for f in bag.iterdir()),
     }
-
-
-def _frame_id(data: bytes) -> str:
-    n = int.from_bytes(data[12:16], "little")
-    return data[16:16 + n - 1].decode()
 
 
 def replay_timing(samples: int, domain: int, work: Path) -> dict:

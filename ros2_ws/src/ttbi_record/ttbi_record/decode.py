@@ -1,23 +1,17 @@
-"""Decode CDR messages of a bag (no ROS import): the dynamic decoder of mcap_ros2 built from the
-bag's own ros2msg schemas, flattening to columns for CSV, and fast paths for the sensor values.
+"""Decode CDR messages of a bag (no ROS import): the sensor values with ttbi_io.cdr's decoders,
+anything else with the dynamic decoder of mcap_ros2 built from the bag's own ros2msg schemas
+(also the fallback for bytes ttbi_io.cdr does not read), flattened to columns for CSV.
 """
 
 from __future__ import annotations
 
-import struct
 from typing import Any, Callable
 
 import numpy as np
 from mcap_ros2._dynamic import generate_dynamic
-
-from .bagfile import Bag, BagReadError
-
-IMU_TYPE = "sensor_msgs/msg/Imu"
-POINT_TYPE = "geometry_msgs/msg/PointStamped"
-WHEEL_FORCES_TYPE = "ttbi_interfaces/msg/WheelRailForces"
-
-_STAMP = struct.Struct("<iII")        # sec, nanosec, frame_id length (after the 4-byte header)
-_D3 = struct.Struct("<3d")
+from ttbi_io import cdr
+from ttbi_io.bag_reader import Bag, BagReadError
+from ttbi_io.constants import IMU_TYPE, POINT_TYPE, WHEEL_FORCES_TYPE
 
 
 class DecodeError(BagReadError):
@@ -57,85 +51,69 @@ class Decoders:
         return dec
 
 
-def _fast_header(data: bytes):
-    """(stamp_s, offset of the first field after the header, 8-aligned) of a CDR little-endian
-    message that starts with std_msgs/Header; None for big-endian data."""
-    if data[1] != 0x01:
-        return None
-    sec, nsec, n = _STAMP.unpack_from(data, 4)
-    off = 12 + n                              # relative to the end of the encapsulation header
-    off += (-off) % 8
-    return sec + nsec * 1e-9, 4 + off
+def _fast_vector(msg_type: str) -> Callable[[bytes], tuple]:
+    return cdr.decode_imu_linear_acceleration if msg_type == IMU_TYPE else cdr.decode_point
+
+
+def _vector_columns(bag: Bag, topics, decoders: Decoders) -> dict:
+    """{topic: (t_s, log_time_ns, values (n, 3)) or the DecodeError of its first malformed
+    message} of Imu / PointStamped topics, in one read of the bag."""
+    getters = {t: ((lambda m: m.linear_acceleration) if bag.topics[t].type == IMU_TYPE else (lambda m: m.point))
+               for t in topics}
+    fast = {t: _fast_vector(bag.topics[t].type) for t in topics}
+    columns = {t: ([], [], []) for t in topics}
+    failed: dict[str, DecodeError] = {}
+    for m in (bag.messages(list(topics)) if topics else ()):
+        topic = m.topic
+        if topic in failed:
+            continue
+        try:
+            ts, *value = fast[topic](m.data)
+        except cdr.CdrError:                   # odd data: the generic decoder
+            try:
+                msg = decoders.for_topic(topic)(m.data)
+                ts = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+                g = getters[topic](msg)
+                value = (g.x, g.y, g.z)
+            except DecodeError as exc:
+                failed[topic] = exc
+                continue
+            except Exception as exc:  # noqa: BLE001 - whatever the bytes make the decoder raise
+                failed[topic] = malformed(topic, bag.topics[topic].type, len(columns[topic][0]), m.log_time, exc)
+                continue
+        t, log, v = columns[topic]
+        t.append(ts)
+        v.append(value)
+        log.append(m.log_time)
+    return {topic: failed.get(topic) or (np.array(t, dtype=float), np.array(log, dtype=np.int64),
+                                         np.array(v, dtype=float).reshape(-1, 3))
+            for topic, (t, log, v) in columns.items()}
+
+
+def vector_series_many(bag: Bag, topics, decoders: Decoders | None = None) -> dict:
+    """{topic: (t_s from header stamps, log_time_ns, values (n, 3))} of Imu (linear_acceleration)
+    or PointStamped (point) topics. All Imu and PointStamped topics of the bag are decoded in one
+    read of it, the first time one is asked for, and kept (as arrays) with the bag, so that a
+    tool asking for one topic after the other reads the bag once. Raises the DecodeError of the
+    first topic (in the order given) that does not decode."""
+    topics = list(topics)
+    for topic in topics:
+        if bag.topics[topic].type not in (IMU_TYPE, POINT_TYPE):
+            raise DecodeError(f"{topic} is a {bag.topics[topic].type}, not an Imu or PointStamped")
+    cache = bag.derived.setdefault("vector_series", {})
+    if any(t not in cache for t in topics):
+        every = [t for t, info in bag.topics.items() if info.type in (IMU_TYPE, POINT_TYPE) and t not in cache]
+        cache.update(_vector_columns(bag, every, decoders or Decoders(bag)))
+    for topic in topics:
+        if isinstance(cache[topic], Exception):
+            raise cache[topic]
+    return {topic: cache[topic] for topic in topics}
 
 
 def vector_series(bag: Bag, topic: str, decoders: Decoders | None = None):
     """(t_s from header stamps, log_time_ns, values (n, 3)) of an Imu (linear_acceleration) or a
-    PointStamped (point) topic."""
-    info = bag.topics[topic]
-    if info.type == IMU_TYPE:
-        field_offset, getter = 200, lambda m: m.linear_acceleration
-    elif info.type == POINT_TYPE:
-        field_offset, getter = 0, lambda m: m.point
-    else:
-        raise DecodeError(f"{topic} is a {info.type}, not an Imu or PointStamped")
-    t, log, v = [], [], []
-    dec = None
-    for index, m in enumerate(bag.messages([topic])):
-        try:
-            head = _fast_header(m.data) if len(m.data) >= 16 else None
-            if head is not None:
-                ts, off = head
-                value = _D3.unpack_from(m.data, off + field_offset)
-            else:                              # big-endian or odd data: the generic decoder
-                dec = dec or (decoders or Decoders(bag)).for_topic(topic)
-                msg = dec(m.data)
-                ts = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                g = getter(msg)
-                value = (g.x, g.y, g.z)
-        except DecodeError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - whatever the bytes make the decoder raise
-            raise malformed(topic, info.type, index, m.log_time, exc) from None
-        t.append(ts)
-        v.append(value)
-        log.append(m.log_time)
-    return np.array(t, dtype=float), np.array(log, dtype=np.int64), np.array(v, dtype=float).reshape(-1, 3)
-
-
-_U32 = struct.Struct("<I")
-_F8 = struct.Struct("<d")
-
-
-def _fast_wheel_forces(data: bytes):
-    """(stamp_s, wheel ids, forces) of a little-endian ttbi_interfaces/WheelRailForces, read field
-    by field with the CDR alignment rules (offsets counted after the 4-byte encapsulation header)."""
-    if data[1] != 0x01:
-        return None
-    sec, nsec, n = _STAMP.unpack_from(data, 4)
-    o = 12 + n                                     # after header.frame_id
-    o += (-o) % 4
-    (count,) = _U32.unpack_from(data, 4 + o)
-    o += 4
-    ids, forces = [], []
-    for _ in range(count):
-        o += (-o) % 4
-        (ln,) = _U32.unpack_from(data, 4 + o)
-        ids.append(data[4 + o + 4:4 + o + 4 + ln - 1].decode("utf-8"))
-        o += 4 + ln
-        o += (-o) % 8
-        forces.append(_F8.unpack_from(data, 4 + o + 8)[0])   # position_m, then force_n
-        o += 16 + 1                                # + contact_points (uint8)
-        for _arr in range(2):                      # contact_positions_m, contact_forces_n
-            o += (-o) % 4
-            (k,) = _U32.unpack_from(data, 4 + o)
-            o += 4
-            if k:
-                o += (-o) % 8
-                o += 8 * k
-        o += 1                                     # in_contact (bool)
-    if 4 + o > len(data):
-        raise struct.error("message shorter than its fields")
-    return sec + nsec * 1e-9, ids, forces
+    PointStamped (point) topic (see :func:`vector_series_many`)."""
+    return vector_series_many(bag, [topic], decoders)[topic]
 
 
 def wheel_force_series(bag: Bag, topic: str, decoders: Decoders | None = None):
@@ -143,14 +121,9 @@ def wheel_force_series(bag: Bag, topic: str, decoders: Decoders | None = None):
     dec = None
     t, rows, ids = [], [], None
     for index, m in enumerate(bag.messages([topic])):
-        fast = None
         try:
-            fast = _fast_wheel_forces(m.data)
-        except (struct.error, UnicodeDecodeError, IndexError):
-            fast = None
-        if fast is not None:
-            stamp, names, values = fast
-        else:
+            stamp, names, _x, values, _touch = cdr.decode_wheel_rail_forces(m.data, errors="strict")
+        except cdr.CdrError:
             dec = dec or (decoders or Decoders(bag)).for_topic(topic)
             try:
                 msg = dec(m.data)

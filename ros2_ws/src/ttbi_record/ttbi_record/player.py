@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import gc
 import signal
-import struct
 import sys
 import time
 
@@ -48,13 +47,12 @@ from rclpy.duration import Duration
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from ttbi_common import cdr
+from ttbi_io import cdr
+from ttbi_io.bag_reader import BagReadError, is_pattern, open_bag
+from ttbi_io.cdr import fixed_layout_ok, stamp_ns
+from ttbi_io.constants import CLOCK_TOPIC, CLOCK_TYPE, SENSOR_QOS_DEPTH
 
-from .bagfile import BagReadError, is_pattern, open_bag
 from .rosutil import MessageTypeError, install_stop_handlers, message_class, replay_qos
-
-CLOCK_TOPIC = "/clock"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 
 
 class PlaybackError(RuntimeError):
@@ -138,14 +136,6 @@ def plan_playback(bag, topics=None, exclude=(), clock: str = "auto", clock_hz: f
     return chosen, events, notes
 
 
-def _stamp_ns(data: bytes) -> int | None:
-    """The builtin_interfaces/Time a CDR message starts with (Header.stamp, Clock.clock), ns."""
-    if len(data) < 12 or data[1] not in (0, 1):
-        return None
-    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-    return sec * 1_000_000_000 + nsec if sec >= 0 and nsec < 1_000_000_000 else None
-
-
 def _starts_with_stamp(type_name: str) -> bool:
     """True if the type's first field is a std_msgs/Header or a builtin_interfaces/Time."""
     fields = message_class(type_name).get_fields_and_field_types()
@@ -166,7 +156,7 @@ def message_times(bag, chosen: dict, timing: str, notes: list) -> list:
         if timing == "sim":
             notes.append("no topic carries a stamp: played in log time")
         return [(m.log_time, m.topic, m.data) for m in messages]
-    stamps = [_stamp_ns(m.data) if stamped[m.topic] else None for m in messages]
+    stamps = [stamp_ns(m.data) if stamped[m.topic] else None for m in messages]
     last = next((t for t in stamps if t is not None), 0)
     timed = []
     for m, t in zip(messages, stamps):
@@ -176,44 +166,11 @@ def message_times(bag, chosen: dict, timing: str, notes: list) -> list:
     return timed
 
 
-#: Bytes after the header of the fixed-layout types the twin publishes most (CDR, little endian,
-#: after std_msgs/Header and its alignment to 8): Imu 4 + 9 + 3 + 9 + 3 + 9 float64, PointStamped 3.
-_FIXED_TAIL = {"sensor_msgs/msg/Imu": 296, "geometry_msgs/msg/PointStamped": 24}
-_U32 = struct.Struct("<I")
-
-
-def fixed_layout_ok(msg_type: str, data: bytes) -> bool:
-    """True when ``data`` is certainly a whole message of ``msg_type`` in the layout every ROS 2
-    writer uses for it (little-endian plain CDR; Clock, or a Header with a NUL-terminated UTF-8
-    frame_id followed by the type's fixed-size fields); False means "not decided here"
-    (the caller deserializes it). tests/test_exits.py checks it never accepts bytes that rclpy
-    refuses."""
-    if data[:4] != b"\x00\x01\x00\x00":
-        return False
-    if msg_type == CLOCK_TYPE:
-        return len(data) == 12
-    tail = _FIXED_TAIL.get(msg_type)
-    if tail is None or len(data) < 17:
-        return False
-    (n,) = _U32.unpack_from(data, 12)
-    if n < 1 or 16 + n > len(data) or data[15 + n] != 0:
-        return False
-    body = 12 + n
-    body += -body % 8
-    if len(data) != 4 + body + tail:
-        return False
-    try:
-        data[16:15 + n].decode("utf-8")
-    except UnicodeDecodeError:
-        return False
-    return b"\x00" not in data[16:15 + n]
-
-
 def check_decodable(bag, chosen: dict) -> None:
     """Raise PlaybackError naming the topic, index (0 = first on its topic) and log time of the
     first message that does not deserialize as its topic's type, so that the replay never
     publishes bytes that a subscriber cannot read. Messages of the common fixed layouts are
-    checked by :func:`fixed_layout_ok` (about 1 us), the rest with rclpy's own deserializer
+    checked by :func:`ttbi_io.cdr.fixed_layout_ok` (about 1 us), the rest with rclpy's own deserializer
     (about 0.15 ms a message)."""
     from rclpy.serialization import deserialize_message
 
@@ -300,7 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", choices=("auto", "bag", "synth", "none"), default="auto",
                    help="/clock source (default auto: the bag's, else synthesised)")
     p.add_argument("--clock-hz", type=float, default=100.0, help="rate of a synthesised /clock (default 100)")
-    p.add_argument("--qos-depth", type=int, default=5000, help="KEEP_LAST depth of the publishers")
+    p.add_argument("--qos-depth", type=int, default=SENSOR_QOS_DEPTH, help="KEEP_LAST depth of the publishers")
     p.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
                    help="start only when every topic has N subscribers")
     p.add_argument("--wait-timeout", type=float, default=30.0, metavar="S")

@@ -8,7 +8,7 @@
 Subscribes (serialized, raw=True) to every topic that matches the patterns (default '/ttbi/**'
 and '/clock'; '*' matches within a name level, '**' across levels) and has a publisher, looking
 again every ``--discovery-period`` s so that topics that appear later are recorded too, and
-writes each message's CDR bytes as received with ttbi_common.bag.Rosbag2Writer: a folder with
+writes each message's CDR bytes as received with ttbi_io.bag.Rosbag2Writer: a folder with
 metadata.yaml (rosbag2 v9, Jazzy) and ``<name>_0.mcap`` (chunked, zstd by default), each channel
 with its full ros2msg schema and the QoS profiles its publishers offered.
 
@@ -20,7 +20,7 @@ with its full ros2msg schema and the QoS profiles its publishers offered.
   (so the samples published before the recorder subscribed are delivered from the publishers'
   history), KEEP_LAST ``--qos-depth`` (default 50 000: 2.5 s at 20 000 msg/s).
 - Crash safety: the open chunk is closed and written to the file with a summary and footer after
-  it (ttbi_common.mcap_checkpoint), and metadata.yaml rewritten, at least every
+  it (ttbi_io.mcap_checkpoint: Rosbag2Writer.flush), and metadata.yaml rewritten, at least every
   ``--flush-period`` s (0.5) and whenever it reaches ``--chunk-size`` bytes, so after kill -9
   the file is a whole, indexed MCAP file holding every message up to the last flush, which
   rosbags, the mcap readers, Foxglove and the project's tools read as it is (the project's
@@ -57,41 +57,15 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from ttbi_common.bag import MessageDefinitionNotFoundError, Rosbag2Writer
+from ttbi_io.bag import MessageDefinitionNotFoundError, Rosbag2Writer
+from ttbi_io.bag_reader import is_pattern, topic_pattern
+from ttbi_io.constants import CLOCK_TOPIC, TTBI_TOPICS_PATTERN
 
-from .bagfile import is_pattern, topic_pattern
 from .rosutil import MessageTypeError, install_stop_handlers, message_class, qos_to_dict
 
-DEFAULT_TOPICS = ("/ttbi/**", "/clock")
+DEFAULT_TOPICS = (TTBI_TOPICS_PATTERN, CLOCK_TOPIC)
 DEFAULT_QOS_DEPTH = 50_000
 _NEVER = ("/rosout", "/parameter_events")
-
-
-class RecordingBag(Rosbag2Writer):
-    """Rosbag2Writer with a flush: close the open chunk, write it out, rewrite metadata.yaml."""
-
-    def __init__(self, *args, **kwargs):
-        super().__init__(*args, **kwargs)
-        self._flushed_count = 0
-
-    def flush(self) -> bool:
-        """Write everything received so far to the file in complete chunks and rewrite
-        metadata.yaml; False if nothing new arrived since the last flush.
-
-        With ``crash_safe`` (as main() opens it) the file is then a whole MCAP file with summary
-        and footer (Rosbag2Writer.checkpoint), readable by rosbags and mcap after a kill."""
-        if self.closed or self._message_count == self._flushed_count:
-            return False
-        self.checkpoint()
-        if not self.crash_safe:
-            self._write_metadata()
-        self._flushed_count = self._message_count
-        return True
-
-    def add_mcap_metadata(self, name: str, values: dict) -> None:
-        """An MCAP metadata record (string key/values), written at once (outside any chunk)."""
-        super().add_mcap_metadata(name, values)
-        self.checkpoint()
 
 
 def _first(item):
@@ -128,7 +102,7 @@ class _Stats:
 class Recorder(Node):
     """Subscribes to matching topics as they appear and writes what arrives to ``bag``."""
 
-    def __init__(self, bag: RecordingBag, topics: Iterable[str] = DEFAULT_TOPICS, exclude: Iterable[str] = (),
+    def __init__(self, bag: Rosbag2Writer, topics: Iterable[str] = DEFAULT_TOPICS, exclude: Iterable[str] = (),
                  qos_depth: int = DEFAULT_QOS_DEPTH, node_name: str = "ttbi_recorder",
                  log: Callable[[str], None] | None = None):
         super().__init__(node_name)
@@ -398,40 +372,54 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv if argv is None else ["recorder", *argv])
-    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+def _check_arguments(args) -> str | None:
+    """The error for bad values of the numeric options, or None."""
     for name in ("flush_period", "discovery_period"):
         if getattr(args, name) <= 0:
-            print(f"error: --{name.replace('_', '-')} must be > 0", file=sys.stderr)
-            return 2
+            return f"--{name.replace('_', '-')} must be > 0"
     if args.qos_depth <= 0 or args.chunk_size <= 0 or args.drain < 0:
-        print("error: --qos-depth and --chunk-size must be > 0, --drain >= 0", file=sys.stderr)
-        return 2
-    try:
-        meta = _parse_meta(args.meta)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    folder = Path(args.output if args.output else default_bag_name()).resolve()
-    try:
-        bag = RecordingBag(folder, compression=None if args.compression == "none" else args.compression,
-                           chunk_size_bytes=args.chunk_size, overwrite=args.overwrite, crash_safe=True)
-    except (FileExistsError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return "--qos-depth and --chunk-size must be > 0, --drain >= 0"
+    return None
+
+
+def _open_bag(args, folder: Path, meta: dict) -> Rosbag2Writer:
+    """The crash-safe bag of the recording, with the MCAP metadata records written at once."""
+    bag = Rosbag2Writer(folder, compression=None if args.compression == "none" else args.compression,
+                        chunk_size_bytes=args.chunk_size, overwrite=args.overwrite, crash_safe=True)
     bag.add_mcap_metadata("ttbi_record", {
         "recorder": "ttbi_record.recorder", "started": _dt.datetime.now().astimezone().isoformat(),
         "topics": " ".join(args.topics), "exclude": " ".join(args.exclude),
-        "ros_domain_id": os.environ.get("ROS_DOMAIN_ID", "0")})
+        "ros_domain_id": os.environ.get("ROS_DOMAIN_ID", "0")}, write_now=True)
     if meta:
-        bag.add_mcap_metadata("ttbi", meta)
+        bag.add_mcap_metadata("ttbi", meta, write_now=True)
+    return bag
 
+
+def _report(folder: Path, args, counts: dict, gaps: dict, wall: float) -> None:
+    """The closing lines: the bag and its counts (stdout), topics that never appeared (stderr)."""
+    total = sum(counts.values())
+    lost = sum(gaps.values())
+    print(f"bag: {folder} ({total} messages on {len(counts)} topics in {wall:.1f} s"
+          f"{f'; {lost} missing by sequence numbers' if lost else ''})", flush=True)
+    for topic, n in counts.items():
+        print(f"  {topic}: {n}" + (f" ({gaps[topic]} missing)" if gaps.get(topic) else ""), flush=True)
+    domain = os.environ.get("ROS_DOMAIN_ID", "0")
+    if not counts:
+        print(f"warning: no topic matched {' '.join(args.topics)} on ROS_DOMAIN_ID {domain}: the bag is empty",
+              file=sys.stderr)
+    else:
+        for name in args.topics:
+            if not is_pattern(name) and name not in counts:
+                print(f"warning: topic {name} never appeared (no publisher on ROS_DOMAIN_ID {domain}): not in the bag",
+                      file=sys.stderr)
+
+
+def _record(bag: Rosbag2Writer, folder: Path, args, argv: list) -> tuple[dict, dict]:
+    """Record until a signal or --duration; returns (counts, gaps) per topic. Closes the bag."""
     stop = {"signal": None, "count": 0}
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
-    t0 = time.monotonic()
-    deadline = None if args.duration is None else t0 + args.duration
+    deadline = None if args.duration is None else time.monotonic() + args.duration
 
     def request_stop(signum):
         stop["signal"] = signum
@@ -439,15 +427,14 @@ def main(argv: list[str] | None = None) -> int:
         if node is not None:
             node.wake()
 
+    def should_stop() -> bool:
+        return stop["signal"] is not None or (deadline is not None and time.monotonic() >= deadline)
+
     previous = install_stop_handlers(request_stop)
     try:
         node = Recorder(bag, args.topics, args.exclude, args.qos_depth, node_name=args.node_name)
         print(f"recording to {folder} (topics {' '.join(args.topics)}; ROS_DOMAIN_ID "
               f"{os.environ.get('ROS_DOMAIN_ID', '0')})", file=sys.stderr, flush=True)
-
-        def should_stop() -> bool:
-            return stop["signal"] is not None or (deadline is not None and time.monotonic() >= deadline)
-
         gc.collect()
         gc.freeze()          # what exists now is never garbage: keep collector passes short
         if args.executor == "fast":
@@ -465,22 +452,30 @@ def main(argv: list[str] | None = None) -> int:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    total = sum(counts.values())
-    wall = time.monotonic() - t0
-    lost = sum(gaps.values())
-    print(f"bag: {folder} ({total} messages on {len(counts)} topics in {wall:.1f} s"
-          f"{f'; {lost} missing by sequence numbers' if lost else ''})", flush=True)
-    for topic, n in counts.items():
-        print(f"  {topic}: {n}" + (f" ({gaps[topic]} missing)" if gaps.get(topic) else ""), flush=True)
-    domain = os.environ.get("ROS_DOMAIN_ID", "0")
-    if not counts:
-        print(f"warning: no topic matched {' '.join(args.topics)} on ROS_DOMAIN_ID {domain}: the bag is empty",
-              file=sys.stderr)
-    else:
-        for name in args.topics:
-            if not is_pattern(name) and name not in counts:
-                print(f"warning: topic {name} never appeared (no publisher on ROS_DOMAIN_ID {domain}): not in the bag",
-                      file=sys.stderr)
+    return counts, gaps
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv if argv is None else ["recorder", *argv])
+    args = build_parser().parse_args(remove_ros_args(argv)[1:])
+    problem = _check_arguments(args)
+    if problem is None:
+        try:
+            meta = _parse_meta(args.meta)
+        except ValueError as exc:
+            problem = str(exc)
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    folder = Path(args.output if args.output else default_bag_name()).resolve()
+    try:
+        bag = _open_bag(args, folder, meta)
+    except (FileExistsError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    counts, gaps = _record(bag, folder, args, argv)
+    _report(folder, args, counts, gaps, time.monotonic() - t0)
     return 0
 
 

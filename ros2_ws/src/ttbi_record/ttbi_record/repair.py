@@ -3,7 +3,7 @@
     python -m ttbi_record.repair BAG_FOLDER
 
 A bag of the project's recorder that was killed is a whole MCAP file up to its last checkpoint
-(ttbi_common.mcap_checkpoint): rosbags and the mcap readers open it as it is, so this tool says
+(ttbi_io.mcap_checkpoint): rosbags and the mcap readers open it as it is, so this tool says
 so and changes nothing. A bag that ends inside a record or holds a damaged chunk (another
 recorder's after a kill, ours killed inside the one write of a checkpoint, a copy cut short) is
 rewritten: every message before the damage, with its topics, schemas, offered QoS, log and
@@ -23,9 +23,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from ttbi_common.bag import Rosbag2Writer
-
-from .bagfile import Bag, BagReadError, CorruptBagError, TruncatedBagError, open_bag
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_reader import Bag, BagReadError, CorruptBagError, TruncatedBagError, open_bag
 
 
 def rewrite(bag: Bag, folder: Path) -> None:

@@ -10,9 +10,7 @@ from typing import Any, Callable
 from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-
-#: rosbag2's spelling of an infinite duration.
-INFINITE = {"sec": 9223372036, "nsec": 854775807}
+from ttbi_io.constants import INFINITE_DURATION as INFINITE  # rosbag2's spelling of an infinite duration
 _INFINITE_NS = 9223372036854775807
 
 

@@ -19,10 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal as sps
-
-BALLASTED_LIMIT_MPS2 = 3.5
-DIRECT_FASTENING_LIMIT_MPS2 = 5.0
-EN1990_MIN_CUTOFF_HZ = 30.0
+from ttbi_io.constants import EN1990_MIN_CUTOFF_HZ
 
 
 def en1990_cutoff_hz(f1_hz: float, f3_hz: float) -> float:

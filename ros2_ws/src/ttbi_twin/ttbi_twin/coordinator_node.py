@@ -30,11 +30,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ttbi_common.ros_support import SERVICE_QOS, create_sensor_publisher, warm_up_kernels
-from ttbi_common.sample_messages import clock_message, wheel_force_message
 from ttbi_common.scenario import ScenarioError, load_scenario_file, scenario_hash
-from ttbi_common.topics import (CLOCK_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
-                                VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, WHEEL_FORCE_TOPIC)
+from ttbi_io.constants import (CLOCK_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, TRACK_BRIDGE_STEP_SERVICE,
+                               VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, WHEEL_FORCE_TOPIC)
+from ttbi_io.ros_support import SERVICE_QOS, create_sensor_publisher, warm_up_kernels
+from ttbi_io.sample_messages import clock_message, wheel_force_message
 from ttbi_contact.run_output import write_summary
 from ttbi_contact.runner import _format_summary, run_simulation
 from ttbi_contact.simulation import build_simulation

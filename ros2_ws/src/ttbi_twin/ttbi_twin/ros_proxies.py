@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from ttbi_common.ros_support import as_numpy, float_array, index_array
+from ttbi_io.ros_support import as_numpy, float_array, index_array
 from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
 
 

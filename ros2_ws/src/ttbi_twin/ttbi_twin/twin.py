@@ -39,9 +39,9 @@ import sys
 import time
 from pathlib import Path
 
-from ttbi_common.bag import set_bag_custom_data
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 from ttbi_common.scenario import ScenarioError, load_scenario_file
+from ttbi_io.bag_metadata import set_bag_custom_data
 from ttbi_contact.run_output import bag_custom_data
 from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
 

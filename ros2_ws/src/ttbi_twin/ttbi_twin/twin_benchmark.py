@@ -27,7 +27,7 @@ from rclpy.executors import SingleThreadedExecutor
 
 from ttbi_common.machine import cpu_model
 from ttbi_common.scenario import load_scenario_file
-from ttbi_common.topics import TRACK_BRIDGE_STEP_SERVICE, VEHICLE_STEP_SERVICE
+from ttbi_io.constants import TRACK_BRIDGE_STEP_SERVICE, VEHICLE_STEP_SERVICE
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_contact.stm import StaggeredTimeMarching

@@ -16,11 +16,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu
 
 from ttbi_common.newmark import newmark_parameters
-from ttbi_common.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_numpy,
-                                     create_sensor_publisher, float_array, guarded_step, load_node_scenario,
-                                     spin_node, warm_up_kernels)
-from ttbi_common.sample_messages import vehicle_sample_messages
-from ttbi_common.topics import VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, body_accel_topic
+from ttbi_io.constants import VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, body_accel_topic
+from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_numpy,
+                                 create_sensor_publisher, float_array, guarded_step, load_node_scenario,
+                                 spin_node, warm_up_kernels)
+from ttbi_io.sample_messages import vehicle_sample_messages
 from ttbi_interfaces.srv import Handshake, VehicleStep
 
 from .vehicle_model import VehicleModel

@@ -1,6 +1,6 @@
-"""What every node of the twin shares: QoS, the scenario parameter, the handshake, main().
+"""What every node of the twin shares: QoS, message fields, the scenario parameter, the handshake, main().
 
-The only module of ttbi_common that imports rclpy; the physics modules never do.
+Imports rclpy (at import time); the physics modules never import this module.
 """
 
 from __future__ import annotations
@@ -14,16 +14,13 @@ import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from ttbi_common.scenario import ScenarioError, load_scenario_file, scenario_hash
 
-from .scenario import ScenarioError, load_scenario_file, scenario_hash
+from .constants import sensor_qos, service_qos
 
-# Sensor and result topics: reliable and transient-local, with a history deep enough for about
-# 2 s of the twin's densest output, so that a recorder that falls briefly behind loses nothing,
-# and one that subscribes with transient-local durability while the run starts (DDS discovery
-# takes a moment) still gets the first samples. Volatile subscribers match too (no history).
-SENSOR_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5000, reliability=ReliabilityPolicy.RELIABLE,
-                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Sensor and result topics: reliable and transient-local, keep-last constants.SENSOR_QOS_DEPTH
+# (about 2 s of the twin's densest output). Volatile subscribers match too (no history).
+SENSOR_QOS = sensor_qos()
 
 
 def create_sensor_publisher(node, msg_type, topic: str):
@@ -39,7 +36,7 @@ def create_sensor_publisher(node, msg_type, topic: str):
 
 
 # Lockstep services: reliable, one request at a time.
-SERVICE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE)
+SERVICE_QOS = service_qos()
 
 
 def float_array(values) -> array.array:

@@ -2,7 +2,7 @@
 
 The ``.msg`` files are looked up (see :func:`message_definition_search_path`) in
 ``share/<pkg>/msg/`` of every prefix in ``AMENT_PREFIX_PATH``, under the running interpreter's
-``sys.prefix`` and in the work tree's ``ros2_ws/src/<pkg>/msg/``. Used by ttbi_common.bag (which
+``sys.prefix`` and in the work tree's ``ros2_ws/src/<pkg>/msg/``. Used by ttbi_io.bag (which
 re-exports these names) and the dashboard's Foxglove bridge.
 """
 
@@ -34,7 +34,7 @@ class MessageDefinitionNotFoundError(LookupError):
 
 
 class BagError(RuntimeError):
-    """A bag cannot be written as asked (ttbi_common.bag), or a message definition cannot be
+    """A bag cannot be written as asked (ttbi_io.bag), or a message definition cannot be
     resolved (its dependencies nested too deep)."""
 
 

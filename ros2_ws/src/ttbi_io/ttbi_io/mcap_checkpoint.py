@@ -11,9 +11,11 @@ either the previous whole file or the new one; only a kill inside the one ``pwri
 it damaged (the project's reader still reads every chunk before the damage with ``--recover``).
 
 :func:`checkpoint_tail` builds the tail from the state that mcap 1.6's ``Writer`` keeps for its
-own ``finish()`` (its private attributes; the layout is the one ``finish()`` writes, with a
-DataEnd CRC of 0, "not computed"). mcap is pinned in requirements.txt; tests/test_exits.py reads
-checkpointed files with rosbags and both mcap readers.
+own ``finish()`` (the layout is the one ``finish()`` writes, with a DataEnd CRC of 0, "not
+computed"). That state is private to the Writer; :func:`writer_state` is the one place that reads
+it, and tests/test_bag.py fails loudly (naming the missing attribute) if an mcap release renames
+or drops any of it. mcap is pinned in requirements.txt; tests/test_exits.py reads checkpointed
+files with rosbags and both mcap readers.
 """
 
 from __future__ import annotations
@@ -21,7 +23,9 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from typing import NamedTuple
 
+import mcap
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import DataEnd, Footer, SummaryOffset
@@ -78,14 +82,42 @@ class CommitStream:
         return self._fd is None
 
 
-def _private(writer: McapWriter, name: str):
-    return getattr(writer, "_Writer__" + name)
+class WriterState(NamedTuple):
+    """What an mcap Writer has written so far, as its own finish() uses it."""
+
+    schemas: dict            # id -> Schema record
+    channels: dict           # id -> Channel record
+    statistics: object       # the Statistics record (counts so far)
+    chunk_indices: list      # ChunkIndex records, one per written chunk (only grows)
+    attachment_indexes: list
+    metadata_indexes: list
 
 
-def _chunk_index_records(writer: McapWriter, stream: CommitStream) -> bytes:
+#: The Writer's private attributes behind WriterState (name-mangled ``_Writer__<name>``).
+WRITER_STATE_ATTRIBUTES = WriterState._fields
+
+
+def writer_state(writer: McapWriter) -> WriterState:
+    """The state of ``writer`` that :func:`checkpoint_tail` needs: the only code of the project
+    that reads mcap Writer internals (mcap 1.6: private, name-mangled attributes). The values are
+    the Writer's own objects, which it updates in place, so a state taken once stays current
+    (tests/test_bag.py checks both). Raises RuntimeError naming the attribute if the installed
+    mcap has no such attribute."""
+    values = []
+    for name in WRITER_STATE_ATTRIBUTES:
+        try:
+            values.append(getattr(writer, "_Writer__" + name))
+        except AttributeError:
+            raise RuntimeError(f"mcap.writer.Writer has no private attribute __{name} (mcap "
+                               f"{getattr(mcap, '__version__', '?')}): ttbi_io.mcap_checkpoint "
+                               "needs the mcap version pinned in requirements.txt") from None
+    return WriterState(*values)
+
+
+def _chunk_index_records(state: WriterState, stream: CommitStream) -> bytes:
     """The serialized ChunkIndex records of every chunk so far; only the new ones are serialized
     (the list only grows), so a checkpoint costs the same in a long recording as in a short one."""
-    indexes = _private(writer, "chunk_indices")
+    indexes = state.chunk_indices
     builder = RecordBuilder()
     for index in indexes[stream.chunk_indexes_done:]:
         index.write(builder)
@@ -105,14 +137,15 @@ def checkpoint_tail(writer: McapWriter, stream: CommitStream) -> bytes:
     summary_start = data_end + len(head_bytes)
     summary = RecordBuilder()
     offsets = []
-    chunk_indexes = _chunk_index_records(writer, stream)
+    state = writer_state(writer)
+    chunk_indexes = _chunk_index_records(state, stream)
     groups = (
-        (Opcode.SCHEMA, list(_private(writer, "schemas").values())),
-        (Opcode.CHANNEL, list(_private(writer, "channels").values())),
-        (Opcode.STATISTICS, [_private(writer, "statistics")]),
+        (Opcode.SCHEMA, list(state.schemas.values())),
+        (Opcode.CHANNEL, list(state.channels.values())),
+        (Opcode.STATISTICS, [state.statistics]),
         (Opcode.CHUNK_INDEX, [chunk_indexes] if chunk_indexes else []),
-        (Opcode.ATTACHMENT_INDEX, list(_private(writer, "attachment_indexes"))),
-        (Opcode.METADATA_INDEX, list(_private(writer, "metadata_indexes"))),
+        (Opcode.ATTACHMENT_INDEX, list(state.attachment_indexes)),
+        (Opcode.METADATA_INDEX, list(state.metadata_indexes)),
     )
     for opcode, records in groups:
         if not records:
@@ -142,6 +175,6 @@ def checkpoint(writer: McapWriter, stream: CommitStream) -> None:
     stream.commit(checkpoint_tail(writer, stream))
 
 
-def chunk_count(writer: McapWriter) -> int:
-    """Chunks the writer has written so far."""
-    return _private(writer, "statistics").chunk_count
+def chunk_count(state: WriterState) -> int:
+    """Chunks the writer of ``state`` has written so far."""
+    return state.statistics.chunk_count
