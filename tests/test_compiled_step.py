@@ -14,6 +14,8 @@ import pytest
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.simulation import build_simulation, fine_coarse_steps, load_simulation, resolve_scenario
 
+pytestmark = [pytest.mark.physics]
+
 
 def _march_both(scenario, n_coarse_max, contact=None):
     """Yield (step, dt, compiled sim, method sim, compiled result, method result) per step;
@@ -66,7 +68,6 @@ def test_the_default_scenario_takes_the_compiled_path_and_a_proxy_does_not():
             return getattr(self._model, name)
 
     sim.stm.track = MethodsOnly(sim.track_bridge)
-    sim.stm._compiled.clear()
     assert sim.stm._compiled_inputs(dt) is None
 
 

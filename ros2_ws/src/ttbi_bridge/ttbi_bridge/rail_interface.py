@@ -19,25 +19,53 @@ iteration (ttbi_contact.stm_iteration) uses them through :func:`add_point_loads`
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from .beam_elements import BeamLine, shape_functions_at
 
 
+class RailLine(NamedTuple):
+    """The rail's line of beam elements as the kernels take it (beam_elements.BeamLine)."""
+
+    node_x_m: np.ndarray        # node positions, ascending (m)
+    lengths_m: np.ndarray       # element lengths (m)
+    phi: np.ndarray             # element shear parameters (1; 0: Euler-Bernoulli)
+    element_dofs: np.ndarray    # (elements, 4) global DOFs w, theta, w, theta of each element (int64; -1: fixed)
+
+
+def rail_line(line: BeamLine) -> RailLine:
+    """The kernels' :class:`RailLine` of a BeamLine (the same arrays, element DOFs as int64)."""
+    return RailLine(line.node_x, line.lengths, line.phi, np.ascontiguousarray(line.element_dofs, dtype=np.int64))
+
+
+class InterfaceTables(NamedTuple):
+    """The rail interface of one step as the kernels take it (:func:`interface_tables`)."""
+
+    dofs: np.ndarray              # the interface's global DOFs, ascending (int64)
+    element_x0_m: np.ndarray      # start x of each interface element (m)
+    element_length_m: np.ndarray  # its length (m)
+    element_phi: np.ndarray       # its shear parameter (1)
+    element_local: np.ndarray     # (elements, 4) its DOFs' indices among ``dofs`` (-1: fixed)
+    sample_local: np.ndarray      # (samples, 4) each sample's DOF indices among ``dofs``
+    sample_N: np.ndarray          # (samples, 4) each sample's shape functions (m/m, m/rad; 0 off the line)
+    line_start_m: float           # the rail line's first node (m)
+    line_end_m: float             # its last node (m)
+
+
 class RailInterface:
     """Rail DOFs under the detection zones and force points of one step, with their look-ups."""
 
-    def __init__(self, line: BeamLine, sample_positions_m: np.ndarray, force_positions_m: np.ndarray):
+    def __init__(self, line: RailLine, sample_positions_m: np.ndarray, force_positions_m: np.ndarray):
         samples = np.ascontiguousarray(sample_positions_m, dtype=float)
         points = np.ascontiguousarray(force_positions_m, dtype=float)
+        self.tables = interface_tables(line, samples, points)
         # The interface's DOFs, and its elements: start x (m), length (m), shear parameter, local
         # DOF indices (-1: fixed); each sample's local DOF indices and shape functions.
         (self.dofs, self.element_x0_m, self.element_length_m, self.element_phi, self.element_local,
-         self.sample_local, self.sample_N) = interface_tables(line.node_x, line.lengths, line.phi,
-                                                               line.element_dofs, samples, points)
-        self.line_start_m = line.start_m
-        self.line_end_m = line.end_m
+         self.sample_local, self.sample_N, self.line_start_m, self.line_end_m) = self.tables
 
     def rail_displacement_m(self, q: np.ndarray) -> np.ndarray:
         """Rail displacement (m, up) at the sample positions from the interface DOF values q."""
@@ -49,8 +77,7 @@ class RailInterface:
         """Consistent nodal loads on the interface DOFs of downward point forces (N) at x (m);
         a force beyond the ends of the rail line carries nothing (it is off the structure)."""
         loads = np.zeros(self.dofs.size)
-        outside = add_point_loads(self.element_x0_m, self.element_length_m, self.element_phi, self.element_local,
-                                  self.line_start_m, self.line_end_m, np.ascontiguousarray(positions_m, dtype=float),
+        outside = add_point_loads(self.tables, np.ascontiguousarray(positions_m, dtype=float),
                                   np.ascontiguousarray(forces_down_N, dtype=float), 1.0, loads)
         if outside:
             raise ValueError(f"{outside} contact force(s) lie outside the rail elements of this step's detection zones")
@@ -58,36 +85,37 @@ class RailInterface:
 
 
 @njit(cache=True)
-def point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end, x,
-                       local_dofs, per_newton):
-    """Consistent nodal loads of a unit downward point force at x (m): the interface DOFs it
-    loads into ``local_dofs`` (4,; -1: a fixed DOF) and the load on each per newton (N/N or
-    N m/N, downward positive: the shape functions) into ``per_newton`` (4,). Returns 1 for a
-    force on the interface elements, 0 for one off the rail line (it carries nothing), -1 for
-    one on the rail line but outside the interface elements."""
-    if x < line_start or x > line_end:
+def point_load_entries(interface, x, local_dofs, per_newton):
+    """Consistent nodal loads of a unit downward point force at x (m) on the interface
+    (:class:`InterfaceTables`): the interface DOFs it loads into ``local_dofs`` (4,; -1: a fixed
+    DOF) and the load on each per newton (N/N or N m/N, downward positive: the shape functions)
+    into ``per_newton`` (4,). Returns 1 for a force on the interface elements, 0 for one off the
+    rail line (it carries nothing), -1 for one on the rail line but outside the interface elements."""
+    if x < interface.line_start_m or x > interface.line_end_m:
         return 0
+    element_x0 = interface.element_x0_m
+    element_length = interface.element_length_m
     e = np.searchsorted(element_x0, x, side="right") - 1
     if e < 0 or e > element_x0.size - 1 or x > element_x0[e] + element_length[e] * (1.0 + 1e-12):
         return -1
-    shape_functions_at((x - element_x0[e]) / element_length[e], element_length[e], element_phi[e], per_newton)
+    shape_functions_at((x - element_x0[e]) / element_length[e], element_length[e], interface.element_phi[e],
+                       per_newton)
     for m in range(4):
-        local_dofs[m] = element_local[e, m]
+        local_dofs[m] = interface.element_local[e, m]
     return 1
 
 
 @njit(cache=True)
-def add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                    positions, forces_down, sign, loads):
+def add_point_loads(interface, positions, forces_down, sign, loads):
     """Add the consistent nodal loads of downward point forces at x (m) to ``loads`` (over the
-    interface DOFs), times ``sign`` (1: the upward nodal loads of the equations of motion);
-    returns the number of forces on the rail line but outside the interface elements."""
+    interface DOFs of :class:`InterfaceTables` ``interface``), times ``sign`` (1: the upward
+    nodal loads of the equations of motion); returns the number of forces on the rail line but
+    outside the interface elements."""
     N = np.empty(4)
     local = np.empty(4, dtype=np.int64)
     outside = 0
     for p in range(positions.size):
-        found = point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                                   positions[p], local, N)
+        found = point_load_entries(interface, positions[p], local, N)
         if found < 0:
             outside += 1
         elif found > 0:
@@ -122,14 +150,34 @@ def _element_of(node_x, x, guess):
 
 
 @njit(cache=True)
-def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
-    """The interface of :class:`RailInterface`: its DOFs (sorted global indices), its elements'
-    start x, length and shear parameter, their local DOF indices (-1: fixed), and for every
-    sample the local DOF indices and shape functions (0 off the line or on a fixed DOF).
+def interface_tables(line, samples, points):
+    """The interface of :class:`RailInterface` on the :class:`RailLine` ``line`` as
+    :class:`InterfaceTables`: its DOFs (sorted global indices), its elements' start x, length
+    and shear parameter, their local DOF indices (-1: fixed), and for every sample the local
+    DOF indices and shape functions (0 off the line or on a fixed DOF).
 
     The samples come zone by zone, ascending within a zone, so each sample's element is found
     from the previous one's; the elements and DOFs in use are marked in tables over the range
     they span, which gives them sorted without sorting."""
+    node_x = line.node_x_m
+    element = _elements_of_samples_and_points(node_x, samples, points)
+    if element.size == 0:
+        return InterfaceTables(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0),
+                               np.zeros((0, 4), dtype=np.int64), np.zeros((0, 4), dtype=np.int64), np.zeros((0, 4)),
+                               node_x[0], node_x[-1])
+    # Elements in use, ascending, and each one's place among them; their DOFs and local indices.
+    first = element.min()
+    place, in_use = _marked_in_order(element - first, element.max() - first + 1)
+    elements = in_use + first
+    dofs, local = _element_dofs_in_use(line.element_dofs, elements)
+    sample_local, sample_N = _sample_tables(line, samples, element, place, first, local)
+    return InterfaceTables(dofs, node_x[elements], line.lengths_m[elements], line.phi[elements], local, sample_local,
+                           sample_N, node_x[0], node_x[-1])
+
+
+@njit(cache=True)
+def _elements_of_samples_and_points(node_x, samples, points):
+    """The element of every sample, then of every force point (_element_of)."""
     n_s = samples.size
     element = np.empty(n_s + points.size, dtype=np.int64)
     guess = -1
@@ -140,24 +188,34 @@ def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
         guess = element[i]
     for i in range(points.size):
         element[n_s + i] = _element_of(node_x, points[i], -1)
-    if element.size == 0:
-        return (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros((0, 4), dtype=np.int64),
-                np.zeros((0, 4), dtype=np.int64), np.zeros((0, 4)))
-    first, last = element.min(), element.max()
-    # Elements in use, ascending, and each one's place among them.
-    place = np.full(last - first + 1, -1, dtype=np.int64)
-    for i in range(element.size):
-        place[element[i] - first] = 0
-    n_e = 0
-    for k in range(place.size):
+    return element
+
+
+@njit(cache=True)
+def _marked_in_order(marked, span):
+    """(place, values) of the distinct values in ``marked`` (each in [0, span)), marked in a
+    table over the span, which gives them sorted without sorting: ``values`` the distinct ones
+    ascending, ``place[k]`` the index of value k among them (-1: not in ``marked``)."""
+    place = np.full(span, -1, dtype=np.int64)
+    for i in range(marked.size):
+        place[marked[i]] = 0
+    n = 0
+    for k in range(span):
         if place[k] == 0:
-            place[k] = n_e
-            n_e += 1
-    elements = np.empty(n_e, dtype=np.int64)
-    for k in range(place.size):
+            place[k] = n
+            n += 1
+    values = np.empty(n, dtype=np.int64)
+    for k in range(span):
         if place[k] >= 0:
-            elements[place[k]] = first + k
-    # Their DOFs, ascending (fixed ones left out), and each one's local index.
+            values[place[k]] = k
+    return place, values
+
+
+@njit(cache=True)
+def _element_dofs_in_use(element_dofs, elements):
+    """(dofs, local) of the elements ``elements``: their DOFs, ascending (fixed ones left out),
+    and for each element the index of its 4 DOFs among them (-1: fixed)."""
+    n_e = elements.size
     low, high = -1, -1
     for e in range(n_e):
         for m in range(4):
@@ -168,27 +226,32 @@ def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
                 if d > high:
                     high = d
     span = high - low + 1 if high >= 0 else 0
-    dof_place = np.full(span, -1, dtype=np.int64)
+    marked = np.empty(4 * n_e, dtype=np.int64)
+    count = 0
     for e in range(n_e):
         for m in range(4):
             d = element_dofs[elements[e], m]
             if d >= 0:
-                dof_place[d - low] = 0
-    n_d = 0
-    for k in range(span):
-        if dof_place[k] == 0:
-            dof_place[k] = n_d
-            n_d += 1
-    dofs = np.empty(n_d, dtype=np.int64)
-    for k in range(span):
-        if dof_place[k] >= 0:
-            dofs[dof_place[k]] = low + k
+                marked[count] = d - low
+                count += 1
+    dof_place, in_use = _marked_in_order(marked[:count], span)
     local = np.full((n_e, 4), -1, dtype=np.int64)
     for e in range(n_e):
         for m in range(4):
             d = element_dofs[elements[e], m]
             if d >= 0:
                 local[e, m] = dof_place[d - low]
+    return in_use + low, local
+
+
+@njit(cache=True)
+def _sample_tables(line, samples, element, place, first, local):
+    """(sample_local, sample_N) of :class:`InterfaceTables`: each sample's local DOF indices and
+    shape functions on its element (``element[i]``, whose place among the interface elements is
+    ``place[element[i] - first]``); 0 off the line or on a fixed DOF."""
+    node_x = line.node_x_m
+    lengths = line.lengths_m
+    n_s = samples.size
     sample_local = np.zeros((n_s, 4), dtype=np.int64)
     sample_N = np.zeros((n_s, 4))
     N = np.empty(4)
@@ -198,9 +261,9 @@ def interface_tables(node_x, lengths, phi, element_dofs, samples, points):
             continue
         g = element[i]
         e = place[g - first]
-        shape_functions_at((x - node_x[g]) / lengths[g], lengths[g], phi[g], N)
+        shape_functions_at((x - node_x[g]) / lengths[g], lengths[g], line.phi[g], N)
         for m in range(4):
             if local[e, m] >= 0:
                 sample_local[i, m] = local[e, m]
                 sample_N[i, m] = N[m]
-    return dofs, node_x[elements], lengths[elements], phi[elements], local, sample_local, sample_N
+    return sample_local, sample_N

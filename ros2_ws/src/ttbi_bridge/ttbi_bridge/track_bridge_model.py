@@ -23,16 +23,18 @@ serves each step size (ttbi_common.newmark).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
 from numba import njit
 
 from ttbi_common.constants import GRAVITY_MPS2
-from ttbi_common.newmark import NewmarkIntegrator
+from ttbi_common.newmark import NewmarkIntegrator, SparseStepInputs, StateArrays, plain_tuples
 
 from .beam_elements import BeamLine, element_mass, element_stiffness, shear_parameter
-from .rail_interface import RailInterface
+from .rail_interface import RailInterface, RailLine, rail_line
 from .track_bridge_scenario import BridgeParameters, SensorParameters, TrackParameters
 
 _MERGE_TOL_M = 1e-6
@@ -90,6 +92,42 @@ def _has_shear_link(track: TrackParameters, first_on_bridge: bool, second_on_bri
     return True
 
 
+class InterfaceBlock(NamedTuple):
+    """G on one set of interface DOFs (interface_block)."""
+
+    dofs: np.ndarray    # global interface DOFs (int64)
+    G: np.ndarray       # K_eff^-1 restricted to them (m/N, rad/N, m/(N m), ...)
+
+
+NO_INTERFACE = InterfaceBlock(np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
+"""The last interface block of a step size before its first interface_block."""
+
+
+class TrackKernelInputs(NamedTuple):
+    """The track-bridge's fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step)."""
+
+    newmark: SparseStepInputs       # CSR M and C, predictor coefficients, banded factor of K_eff, beta, gamma
+    rail_flexibility: np.ndarray    # K_eff^-1 over all rail DOFs (m/N, rad/N, ...): rail_flexibility
+    rail_position: np.ndarray       # each global DOF's row in rail_flexibility (int64; -1: not a rail DOF)
+    line: RailLine                  # the rail line's elements (rail_interface.RailLine)
+
+
+class TrackStepContext:
+    """What the track-bridge keeps for one step size dt (s): the compiled step's inputs (with the
+    rail flexibility, computed once; ``kernel_arguments``: the same as plain tuples, as the
+    compiled step is called) and the last interface block G, which consecutive steps often
+    reuse (interface_flexibility and the compiled step both read and replace it)."""
+
+    def __init__(self, kernel_inputs: TrackKernelInputs):
+        self.kernel_inputs = kernel_inputs
+        self.kernel_arguments = plain_tuples(kernel_inputs)
+        self.last_interface = NO_INTERFACE
+
+    @property
+    def rail_flexibility(self) -> np.ndarray:
+        return self.kernel_inputs.rail_flexibility
+
+
 def _subdivide(nodes: np.ndarray, max_length: float) -> np.ndarray:
     out = [nodes[0]]
     for a, b in zip(nodes[:-1], nodes[1:]):
@@ -117,18 +155,42 @@ class TrackBridgeModel:
         self._rail_dofs = np.unique(line_dofs[line_dofs >= 0])
         self._rail_dof_position = -np.ones(self.n_dof, dtype=np.int64)
         self._rail_dof_position[self._rail_dofs] = np.arange(self._rail_dofs.size)
-        self._rail_flexibility = {}
-        self._last_interface_flexibility = {}      # dt -> (interface DOFs, block) of the last call
+        self._rail_line = rail_line(self.rail_line)        # the rail line as the kernels take it
+        self._step_contexts: dict[float, TrackStepContext] = {}
         self._dead_load_state()
 
     # ------------------------------------------------------------------ assembly
     def _build(self) -> None:
+        """Nodes, DOF numbering, M, C, K, the rail and bridge lines, deck links and sensors."""
+        sleeper_x, rail_x, on_bridge, bridge_x, is_support = self._place_nodes()
+        index = self._number_dofs(rail_x, sleeper_x, bridge_x, is_support)
+        n = self.n_dof
+        asm = _Assembler()
+        bridge_asm = _Assembler()
+        self._assemble_bridge(bridge_x, index, (asm, bridge_asm))
+        C_bridge = self._rayleigh_damping(bridge_asm, index)
+        if self.track.model == "ballasted":
+            self._assemble_track(asm, sleeper_x, rail_x, on_bridge, bridge_x, index)
+        else:
+            self.deck_links = []
+            self.rail_line = self.bridge_line
+
+        self.M = asm.matrix("M", n)
+        self.K = asm.matrix("K", n)
+        self.C = asm.matrix("C", n) + C_bridge
+        link = np.array([(bl, bw) for bl, bw, _ in self.deck_links], dtype=int).reshape(-1, 2)
+        self._deck_ballast = link[:, 0]
+        self._deck_bridge = link[:, 1]
+        self.deck_link_x = np.array([x for _, _, x in self.deck_links])
+        self._place_sensors(bridge_x, index)
+
+    def _place_nodes(self):
+        """(sleeper x, rail node x, sleeper on the deck, bridge node x, bridge node on a support),
+        x in m from the bridge start; keeps sleeper_x, sleeper_on_bridge and bridge_x."""
         tr, br = self.track, self.bridge
         L = br.length_m
-        ballasted = tr.model == "ballasted"
-
         # Sleepers and rail nodes (x = 0 at the bridge start).
-        if ballasted:
+        if tr.model == "ballasted":
             s = tr.sleeper_spacing_m
             k_first = int(np.ceil((-tr.approach_length_m - tr.sleeper_offset_m) / s))
             k_last = int(np.floor((L + tr.exit_length_m - tr.sleeper_offset_m) / s))
@@ -152,7 +214,11 @@ class TrackBridgeModel:
         is_support = np.zeros(bridge_x.size, dtype=bool)
         for sx in br.supports_m:
             is_support[np.argmin(np.abs(bridge_x - sx))] = True
+        return sleeper_x, rail_x, on_bridge, bridge_x, is_support
 
+    def _number_dofs(self, rail_x, sleeper_x, bridge_x, is_support) -> dict:
+        """DOF index of every node's DOF of each kind (-1: fixed), numbered along x so that the
+        matrices are narrow-banded; keeps n_dof and dof_index."""
         # DOF records (x, order, kind, index) -> numbering along x.
         records = []
         for i, x in enumerate(rail_x):
@@ -169,14 +235,14 @@ class TrackBridgeModel:
                  "bridge_w": -np.ones(bridge_x.size, int), "bridge_t": -np.ones(bridge_x.size, int)}
         for dof, (_, _, kind, i) in enumerate(records):
             index[kind][i] = dof
-        n = len(records)
-        self.n_dof = n
+        self.n_dof = len(records)
         self.dof_index = index
+        return index
 
-        asm = _Assembler()
-        bridge_asm = _Assembler()
-
-        # Bridge: Timoshenko elements.
+    def _assemble_bridge(self, bridge_x, index: dict, assemblers) -> None:
+        """The bridge's Timoshenko (or Euler-Bernoulli) elements into each of ``assemblers``;
+        keeps bridge_line."""
+        br = self.bridge
         rho_A = br.mass_per_length_kg_per_m
         timoshenko = br.beam_theory == "timoshenko"
         rho_I = br.density_kg_per_m3 * br.I_m4 if timoshenko else 0.0
@@ -188,12 +254,16 @@ class TrackBridgeModel:
             dofs = [index["bridge_w"][e], index["bridge_t"][e], index["bridge_w"][e + 1], index["bridge_t"][e + 1]]
             ke = element_stiffness(br.E_Pa, br.I_m4, le, phi)
             me = element_mass(rho_A, le, phi, rho_I)
-            for a in (asm, bridge_asm):
+            for a in assemblers:
                 a.add_block("K", dofs, ke)
                 a.add_block("M", dofs, me)
         self.bridge_line = BeamLine(bridge_x, index["bridge_w"], index["bridge_t"], np.array(phis))
 
-        # Rayleigh damping from the unloaded bridge's own modes.
+    def _rayleigh_damping(self, bridge_asm: _Assembler, index: dict):
+        """Rayleigh damping matrix (N s/m) fitted to the unloaded bridge's own modes; keeps
+        bridge_only_matrices, bridge_frequencies_Hz, rayleigh_alpha and rayleigh_beta."""
+        br = self.bridge
+        n = self.n_dof
         Kb = bridge_asm.matrix("K", n)
         Mb = bridge_asm.matrix("M", n)
         bdofs = np.array(sorted(set(index["bridge_w"][index["bridge_w"] >= 0]) | set(index["bridge_t"])))
@@ -210,48 +280,42 @@ class TrackBridgeModel:
         zeta = br.damping_ratio
         self.rayleigh_alpha = 2.0 * zeta * wi * wj / (wi + wj)
         self.rayleigh_beta = 2.0 * zeta / (wi + wj)
-        C_bridge = self.rayleigh_alpha * Mb + self.rayleigh_beta * Kb
+        return self.rayleigh_alpha * Mb + self.rayleigh_beta * Kb
 
-        if ballasted:
-            m_rail = tr.rail_mass_kg_per_m
-            for e in range(rail_x.size - 1):
-                le = rail_x[e + 1] - rail_x[e]
-                dofs = [index["rail_w"][e], index["rail_t"][e], index["rail_w"][e + 1], index["rail_t"][e + 1]]
-                asm.add_block("K", dofs, element_stiffness(tr.rail_E_Pa, tr.rail_I_m4, le))
-                asm.add_block("M", dofs, element_mass(m_rail, le))
-            rail_node_of_sleeper = np.arange(sleeper_x.size) * tr.rail_elements_per_bay
-            self.deck_links = []   # (ballast dof, bridge_w dof)
-            for j, x in enumerate(sleeper_x):
-                rw = index["rail_w"][rail_node_of_sleeper[j]]
-                sl = index["sleeper"][j]
-                bl = index["ballast"][j]
-                asm.add_link(rw, sl, tr.pad_k_N_per_m, tr.pad_c_Ns_per_m)
-                asm.add_mass(sl, tr.sleeper_mass_kg)
-                asm.add_link(sl, bl, tr.ballast_k_N_per_m, tr.ballast_c_Ns_per_m)
-                asm.add_mass(bl, tr.ballast_mass_kg)
-                if j > 0 and _has_shear_link(tr, on_bridge[j - 1], on_bridge[j]):
-                    asm.add_link(index["ballast"][j - 1], bl, tr.ballast_shear_k_N_per_m, tr.ballast_shear_c_Ns_per_m)
-                if on_bridge[j]:
-                    b = int(np.argmin(np.abs(bridge_x - x)))
-                    bw = index["bridge_w"][b]
-                    asm.add_link(bl, bw, tr.deck_k_N_per_m, tr.deck_c_Ns_per_m)
-                    self.deck_links.append((bl, bw, x))
-                else:
-                    asm.add_link(bl, -1, tr.subgrade_k_N_per_m, tr.subgrade_c_Ns_per_m)
-            self.rail_line = BeamLine(rail_x, index["rail_w"], index["rail_t"], 0.0)
-        else:
-            self.deck_links = []
-            self.rail_line = self.bridge_line
+    def _assemble_track(self, asm: _Assembler, sleeper_x, rail_x, on_bridge, bridge_x, index: dict) -> None:
+        """Rail elements, pads, sleepers, ballast, ballast shear, deck and subgrade links;
+        keeps deck_links ((ballast DOF, bridge_w DOF, x m) of each) and rail_line."""
+        tr = self.track
+        m_rail = tr.rail_mass_kg_per_m
+        for e in range(rail_x.size - 1):
+            le = rail_x[e + 1] - rail_x[e]
+            dofs = [index["rail_w"][e], index["rail_t"][e], index["rail_w"][e + 1], index["rail_t"][e + 1]]
+            asm.add_block("K", dofs, element_stiffness(tr.rail_E_Pa, tr.rail_I_m4, le))
+            asm.add_block("M", dofs, element_mass(m_rail, le))
+        rail_node_of_sleeper = np.arange(sleeper_x.size) * tr.rail_elements_per_bay
+        self.deck_links = []   # (ballast dof, bridge_w dof, x)
+        for j, x in enumerate(sleeper_x):
+            rw = index["rail_w"][rail_node_of_sleeper[j]]
+            sl = index["sleeper"][j]
+            bl = index["ballast"][j]
+            asm.add_link(rw, sl, tr.pad_k_N_per_m, tr.pad_c_Ns_per_m)
+            asm.add_mass(sl, tr.sleeper_mass_kg)
+            asm.add_link(sl, bl, tr.ballast_k_N_per_m, tr.ballast_c_Ns_per_m)
+            asm.add_mass(bl, tr.ballast_mass_kg)
+            if j > 0 and _has_shear_link(tr, on_bridge[j - 1], on_bridge[j]):
+                asm.add_link(index["ballast"][j - 1], bl, tr.ballast_shear_k_N_per_m, tr.ballast_shear_c_Ns_per_m)
+            if on_bridge[j]:
+                b = int(np.argmin(np.abs(bridge_x - x)))
+                bw = index["bridge_w"][b]
+                asm.add_link(bl, bw, tr.deck_k_N_per_m, tr.deck_c_Ns_per_m)
+                self.deck_links.append((bl, bw, x))
+            else:
+                asm.add_link(bl, -1, tr.subgrade_k_N_per_m, tr.subgrade_c_Ns_per_m)
+        self.rail_line = BeamLine(rail_x, index["rail_w"], index["rail_t"], 0.0)
 
-        self.M = asm.matrix("M", n)
-        self.K = asm.matrix("K", n)
-        self.C = asm.matrix("C", n) + C_bridge
-        link = np.array([(bl, bw) for bl, bw, _ in self.deck_links], dtype=int).reshape(-1, 2)
-        self._deck_ballast = link[:, 0]
-        self._deck_bridge = link[:, 1]
-        self.deck_link_x = np.array([x for _, _, x in self.deck_links])
-
-        # Sensors read nodal DOFs of the bridge directly (a node sits at every station).
+    def _place_sensors(self, bridge_x, index: dict) -> None:
+        """Sensors read nodal DOFs of the bridge directly (a node sits at every station)."""
+        station_x = [st.position_m for st in self.sensors.stations]
         self.station_names = [st.name for st in self.sensors.stations]
         self.station_x = np.array(station_x)
         self._station_dof = np.array([index["bridge_w"][int(np.argmin(np.abs(bridge_x - x)))]
@@ -330,7 +394,7 @@ class TrackBridgeModel:
 
     def rail_interface(self, sample_positions_m, force_positions_m) -> RailInterface:
         """The rail DOFs under this step's detection zones and contact points (rail_interface.py)."""
-        return RailInterface(self.rail_line, sample_positions_m, force_positions_m)
+        return RailInterface(self._rail_line, sample_positions_m, force_positions_m)
 
     def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray:
         """Tentative step n -> n+1 under the predicted contact forces, given as consistent nodal
@@ -345,39 +409,42 @@ class TrackBridgeModel:
 
         A fixed property of the structure for a step size: K_eff^-1 over all rail DOFs is
         computed once per dt (one banded solve per rail DOF) and sliced for every step; the
-        last slice of each dt is kept, since consecutive steps often have the same DOFs (callers
-        must not modify it)."""
+        last slice of each dt is kept in its TrackStepContext, since consecutive steps often
+        have the same DOFs (callers must not modify it)."""
         dofs = np.asarray(interface_dofs, dtype=np.int64)
-        last_dofs, last_block = self._last_interface_flexibility.get(dt, NO_INTERFACE)
-        block = interface_block(self.rail_flexibility(dt), self._rail_dof_position, dofs, last_dofs, last_block)
+        context = self.step_context(dt)
+        last = context.last_interface
+        block = interface_block(context.rail_flexibility, self._rail_dof_position, dofs, last.dofs, last.G)
         if block.shape[0] != dofs.size:
             raise ValueError(f"interface DOFs {dofs[self._rail_dof_position[dofs] < 0].tolist()} are not rail DOFs")
-        self._last_interface_flexibility[dt] = (dofs, block)
+        context.last_interface = InterfaceBlock(dofs, block)
         return block
 
     def rail_flexibility(self, dt: float) -> np.ndarray:
         """K_eff^-1 (step size dt) over all rail DOFs, in the order of ``rail_dof_position``
         (m/N, rad/N, ...): one banded solve per rail DOF, computed once per dt."""
-        full = self._rail_flexibility.get(dt)
-        if full is None:
-            full = self.integrator.effective_solver(dt).inverse_block(self._rail_dofs)
-            self._rail_flexibility[dt] = full
-        return full
+        return self.step_context(dt).rail_flexibility
 
-    def compiled_step_inputs(self, dt: float) -> tuple:
-        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step): the
-        integrator's matrices, predictor coefficients and factor, the rail flexibility with
-        each global DOF's row in it (-1: not a rail DOF), and the rail line's tables."""
-        line = self.rail_line
-        matrices, coefficients, factor = self.integrator.kernel_inputs(dt)
-        return (matrices, coefficients, factor, self.integrator.beta, self.integrator.gamma,
-                self.rail_flexibility(dt), self._rail_dof_position, line.node_x, line.lengths,
-                line.phi, line.element_dofs.astype(np.int64), line.start_m, line.end_m)
+    def step_context(self, dt: float) -> TrackStepContext:
+        """The compiled step's inputs for step size dt (s) (:class:`TrackKernelInputs`: the
+        integrator's matrices, predictor coefficients and factor, the rail flexibility with each
+        global DOF's row in it, the rail line) and the last interface block, made once per dt."""
+        context = self._step_contexts.get(dt)
+        if context is None:
+            flexibility = self.integrator.effective_solver(dt).inverse_block(self._rail_dofs)
+            context = TrackStepContext(TrackKernelInputs(self.integrator.kernel_inputs(dt), flexibility,
+                                                         self._rail_dof_position, self._rail_line))
+            self._step_contexts[dt] = context
+        return context
 
-    def committed_state(self) -> tuple:
+    def compiled_step_inputs(self, dt: float) -> TrackKernelInputs:
+        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step): those of
+        :meth:`step_context`."""
+        return self.step_context(dt).kernel_inputs
+
+    def committed_state(self) -> StateArrays:
         """(u, v, a) of the committed state, for a compiled step (ttbi_contact.compiled_step)."""
-        s = self.integrator.state
-        return s.u, s.v, s.a
+        return self.integrator.state_arrays()
 
     def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
         """Keep the state a compiled step committed (ttbi_contact.compiled_step)."""
@@ -409,10 +476,6 @@ class TrackBridgeModel:
         deck = self.dead_interface_forces_N + self._deck_forces(s.u, s.v)
         return {"acc_mps2": acc, "disp_m": disp, "interface_forces_N": deck,
                 "interface_force_total_N": float(deck.sum())}
-
-
-NO_INTERFACE = (np.zeros(0, dtype=np.int64), np.zeros((0, 0)))
-"""(DOFs, block) before the first interface_block of a step size."""
 
 
 @njit(cache=True)

@@ -16,6 +16,7 @@ A tentative step always starts from the last committed state (u_n, v_n, a_n)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
@@ -53,6 +54,63 @@ class NewmarkState:
 
     def copy(self) -> "NewmarkState":
         return NewmarkState(self.u.copy(), self.v.copy(), self.a.copy())
+
+
+def plain_tuples(pack) -> tuple:
+    """A pack (a typing.NamedTuple such as the ones below, possibly nested) as plain nested
+    tuples: the form in which the compiled STM step is called, since numba's dispatcher types a
+    plain tuple several times faster than a NamedTuple (ttbi_contact.kernel_packs, whose
+    ``unpack_as`` makes the packs again)."""
+    return tuple(plain_tuples(v) if isinstance(v, tuple) else v for v in pack)
+
+
+class StateArrays(NamedTuple):
+    """A committed state as the compiled step takes and returns it (ttbi_contact.compiled_step)."""
+
+    u: np.ndarray     # displacement of every DOF (m or rad)
+    v: np.ndarray     # velocity (m/s or rad/s)
+    a: np.ndarray     # acceleration (m/s^2 or rad/s^2)
+
+
+class DenseStepInputs(NamedTuple):
+    """A step of size dt of a dense system (the train) as :func:`dense_step` takes it."""
+
+    M: np.ndarray               # mass matrix (kg, kg m^2), C order
+    C: np.ndarray               # damping matrix (N s/m, N m s/rad), C order
+    coefficients: np.ndarray    # predictor coefficients (a0, a2, a3, a1, a4, a5): 1/s^2, 1/s, 1, 1/s, 1, s
+    inverse: np.ndarray         # K_eff^-1 (m/N, rad/(N m)), C order
+    beta: float                 # Newmark beta (1)
+    gamma: float                # Newmark gamma (1)
+
+
+class SparseStepInputs(NamedTuple):
+    """A step of size dt of a sparse, banded system (the track-bridge) as :func:`sparse_step`
+    takes it: M and C in CSR form (index arrays unsigned, see NewmarkIntegrator), the predictor
+    coefficients and the banded Cholesky factor of K_eff (_BandedCholesky.kernel_factor)."""
+
+    m_data: np.ndarray                     # M's non-zeros (kg, kg m^2)
+    m_indices: np.ndarray                  # M's column indices (uint)
+    m_indptr: np.ndarray                   # M's row starts (uint)
+    c_data: np.ndarray                     # C's non-zeros (N s/m, N m s/rad)
+    c_indices: np.ndarray                  # C's column indices (uint)
+    c_indptr: np.ndarray                   # C's row starts (uint)
+    coefficients: np.ndarray               # predictor coefficients, as DenseStepInputs
+    forward_rows: np.ndarray               # factor rows of the forward substitution (_banded_solve)
+    backward_rows: np.ndarray              # factor rows of the backward substitution
+    inverse_diagonal: np.ndarray           # 1 / the factor's diagonal
+    inverse_diagonal_reversed: np.ndarray  # the same, last DOF first
+    beta: float                            # Newmark beta (1)
+    gamma: float                           # Newmark gamma (1)
+
+
+@dataclass(frozen=True)
+class NewmarkStepContext:
+    """What one step size dt (s) needs, computed once per integrator: the factorisation of
+    K_eff and the compiled steps' inputs (matrices, predictor coefficients, factor)."""
+
+    dt: float
+    solver: object                                       # _BandedCholesky or _DenseInverse of K_eff
+    kernel_inputs: "DenseStepInputs | SparseStepInputs"
 
 
 _NO_LOAD = np.zeros(0)                      # "no constant load" / "no values" for the kernels
@@ -193,10 +251,11 @@ class NewmarkIntegrator:
         self.beta = float(beta)
         self.gamma = float(gamma)
         self.n = self.K.shape[0]
-        self._solvers: dict[float, object] = {}
+        self._step_contexts: dict[float, NewmarkStepContext] = {}
+        self._static_solver = None                  # factorisation of K (static_solve)
+        self._mass_solver = None                    # factorisation of M (set_quasi_static_state)
         self.state = NewmarkState(np.zeros(self.n), np.zeros(self.n), np.zeros(self.n))
         self._predictor = (None, None, None)        # (dt, the state it was computed from, predictor load)
-        self._coefficients: dict[float, np.ndarray] = {}
         # M and C as the compiled steps take them: CSR arrays (sparse) or the dense matrices. The
         # CSR index arrays go in as unsigned views of the same memory: numba checks a signed
         # index for a negative (wrap-around) value at every access, which made the predictor
@@ -206,22 +265,31 @@ class NewmarkIntegrator:
                                  if self.sparse else (self.M, self.C))
 
     # --- factorisations -------------------------------------------------------------------
-    def effective_solver(self, dt: float):
-        """Factorisation of K_eff for step size dt (s), computed once and cached."""
-        solver = self._solvers.get(dt)
-        if solver is None:
+    def step_context(self, dt: float) -> NewmarkStepContext:
+        """Factorisation of K_eff and kernel inputs for step size dt (s), computed once."""
+        context = self._step_contexts.get(dt)
+        if context is None:
             k_eff = self.K + self.M * (1.0 / (self.beta * dt * dt)) + self.C * (self.gamma / (self.beta * dt))
             solver = _BandedCholesky(k_eff) if self.sparse else _DenseInverse(k_eff)
-            self._solvers[dt] = solver
-        return solver
+            coefficients = self.predictor_coefficients(dt)
+            if self.sparse:
+                inputs = SparseStepInputs(*self._kernel_matrices, coefficients, *solver.kernel_factor,
+                                          self.beta, self.gamma)
+            else:
+                inputs = DenseStepInputs(*self._kernel_matrices, coefficients, *solver.kernel_factor,
+                                         self.beta, self.gamma)
+            context = self._step_contexts[dt] = NewmarkStepContext(dt, solver, inputs)
+        return context
+
+    def effective_solver(self, dt: float):
+        """Factorisation of K_eff for step size dt (s), computed once and cached."""
+        return self.step_context(dt).solver
 
     def static_solve(self, force: np.ndarray) -> np.ndarray:
         """u = K^-1 f (static equilibrium under force f)."""
-        solver = self._solvers.get("static")
-        if solver is None:
-            solver = _BandedCholesky(self.K) if self.sparse else _DenseInverse(self.K)
-            self._solvers["static"] = solver
-        return solver.solve(force)
+        if self._static_solver is None:
+            self._static_solver = _BandedCholesky(self.K) if self.sparse else _DenseInverse(self.K)
+        return self._static_solver.solve(force)
 
     # --- stepping -------------------------------------------------------------------------
     def set_static_state(self, u: np.ndarray) -> None:
@@ -237,11 +305,9 @@ class NewmarkIntegrator:
         without the jolt of a sudden release from rest.
         """
         v0 = (np.asarray(u1, dtype=float) - np.asarray(u0, dtype=float)) / delta_t
-        solver = self._solvers.get("mass")
-        if solver is None:
-            solver = _BandedCholesky(self.M) if self.sparse else _DenseInverse(self.M)
-            self._solvers["mass"] = solver
-        a0 = solver.solve(-(self.C @ v0))
+        if self._mass_solver is None:
+            self._mass_solver = _BandedCholesky(self.M) if self.sparse else _DenseInverse(self.M)
+        a0 = self._mass_solver.solve(-(self.C @ v0))
         self.state = NewmarkState(np.array(u0, dtype=float), v0, a0)
 
     def predictor_coefficients(self, dt: float) -> np.ndarray:
@@ -256,14 +322,15 @@ class NewmarkIntegrator:
         return np.array([1.0 / (b * dt * dt), 1.0 / (b * dt), 1.0 / (2.0 * b) - 1.0,
                          g / (b * dt), g / b - 1.0, dt * (g / (2.0 * b) - 1.0)])
 
-    def kernel_inputs(self, dt: float) -> tuple:
-        """Everything a compiled step of size dt (s) needs besides the state and the loads, in
-        the order :func:`sparse_step` / :func:`dense_step` take it: the matrices M and C, the
-        predictor coefficients, and the factor of K_eff (ttbi_contact.compiled_step)."""
-        coefficients = self._coefficients.get(dt)
-        if coefficients is None:
-            coefficients = self._coefficients[dt] = self.predictor_coefficients(dt)
-        return self._kernel_matrices, coefficients, self.effective_solver(dt).kernel_factor
+    def kernel_inputs(self, dt: float) -> "DenseStepInputs | SparseStepInputs":
+        """Everything a compiled step of size dt (s) needs besides the state and the loads, as
+        :func:`dense_step` / :func:`sparse_step` take it (also ttbi_contact.compiled_step)."""
+        return self.step_context(dt).kernel_inputs
+
+    def state_arrays(self) -> StateArrays:
+        """(u, v, a) of the committed state, for a compiled step (ttbi_contact.compiled_step)."""
+        s = self.state
+        return StateArrays(s.u, s.v, s.a)
 
     def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
         """Make (u, v, a) the committed state: a step completed by a compiled step outside
@@ -279,16 +346,15 @@ class NewmarkIntegrator:
         The predictor load does not change within a step: the first call for a committed
         state computes it (in the same compiled call as the solve) into a buffer that later
         calls for that state, such as the commit, reuse."""
-        matrices, coefficients, factor = self.kernel_inputs(dt)
+        inputs = self.kernel_inputs(dt)
         s = self.state
         cached_dt, cached_state, predictor = self._predictor
         ready = cached_dt == dt and cached_state is s
         if not ready:
             predictor = np.empty(self.n)
         u_next = (sparse_step if self.sparse else dense_step)(
-            *matrices, s.u, s.v, s.a, coefficients, predictor, ready, *factor,
-            _NO_LOAD if constant_load is None else constant_load, np.asarray(dofs, dtype=np.int64),
-            np.ascontiguousarray(loads, dtype=float))
+            inputs, s.u, s.v, s.a, predictor, ready, _NO_LOAD if constant_load is None else constant_load,
+            np.asarray(dofs, dtype=np.int64), np.ascontiguousarray(loads, dtype=float))
         self._predictor = (dt, s, predictor)
         return u_next
 
@@ -413,26 +479,27 @@ def _add_loads(rhs, constant, dofs, values):
 
 
 @njit(cache=True)
-def sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients, predictor,
-                 ready, forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, constant, dofs,
-                 values):
-    """u_{n+1} = K_eff^-1 (predictor + constant + E values) for sparse M, C and the banded
-    factor of K_eff; the predictor load is computed into ``predictor`` unless ``ready``."""
+def sparse_step(system, u, v, a, predictor, ready, constant, dofs, values):
+    """u_{n+1} = K_eff^-1 (predictor + constant + E values) for a sparse system
+    (:class:`SparseStepInputs`: CSR M, C and the banded factor of K_eff) from the state
+    (u, v, a); the predictor load is computed into ``predictor`` unless ``ready``."""
     if not ready:
-        _csr_pair_predictor(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, u, v, a, coefficients[0],
-                            coefficients[1], coefficients[2], coefficients[3], coefficients[4], coefficients[5],
-                            predictor)
-    return _banded_solve(forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed, predictor,
-                         constant, dofs, values)
+        c = system.coefficients
+        _csr_pair_predictor(system.m_data, system.m_indices, system.m_indptr, system.c_data, system.c_indices,
+                            system.c_indptr, u, v, a, c[0], c[1], c[2], c[3], c[4], c[5], predictor)
+    return _banded_solve(system.forward_rows, system.backward_rows, system.inverse_diagonal,
+                         system.inverse_diagonal_reversed, predictor, constant, dofs, values)
 
 
 @njit(cache=True, fastmath=REORDER_SUMS)
-def dense_step(M, C, u, v, a, coefficients, predictor, ready, inverse, constant, dofs, values):
-    """u_{n+1} = K_eff^-1 (predictor + constant + E values) with dense M, C and K_eff^-1; the
-    predictor load is computed into ``predictor`` unless ``ready``."""
+def dense_step(system, u, v, a, predictor, ready, constant, dofs, values):
+    """u_{n+1} = K_eff^-1 (predictor + constant + E values) for a dense system
+    (:class:`DenseStepInputs`: M, C and K_eff^-1) from the state (u, v, a); the predictor load
+    is computed into ``predictor`` unless ``ready``."""
     if not ready:
-        _dense_pair_predictor(M, C, u, v, a, coefficients[0], coefficients[1], coefficients[2], coefficients[3],
-                              coefficients[4], coefficients[5], predictor)
+        c = system.coefficients
+        _dense_pair_predictor(system.M, system.C, u, v, a, c[0], c[1], c[2], c[3], c[4], c[5], predictor)
+    inverse = system.inverse
     rhs = predictor.copy()
     _add_loads(rhs, constant, dofs, values)
     n = rhs.size

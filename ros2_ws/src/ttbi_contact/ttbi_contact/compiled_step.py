@@ -29,11 +29,14 @@ import numpy as np
 from numba import njit
 
 from ttbi_bridge.rail_interface import add_point_loads, interface_tables
-from ttbi_bridge.track_bridge_model import interface_block
-from ttbi_common.newmark import dense_step, newmark_update, sparse_step
+from ttbi_bridge.track_bridge_model import InterfaceBlock, TrackKernelInputs, interface_block
+from ttbi_common.newmark import StateArrays, dense_step, newmark_update, sparse_step
+from ttbi_vehicle.vehicle_model import VehicleKernelInputs
 
 from .contact_model import zone_tables
 from .irregularity import rail_profile_heights
+from .kernel_packs import (ContactInputs, ContactPoints, IterationControls, IterationResult, Predictions, StepResult,
+                           pack_as_plain, unpack_as)
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
 NOT_RAIL_DOFS = -3      # an interface DOF that is not a rail DOF (a broken rail line table)
@@ -42,87 +45,83 @@ _NO_LOAD = np.zeros(0)
 
 
 @njit(cache=True)
-def compiled_step(vehicle, vehicle_u, vehicle_v, vehicle_a, track, track_u, track_v, track_a, dt, t_next,
-                  wheel_x0, speed, zone_rules, profile,
-                  law, radius, hertz_G, linear_k,
-                  forces, point_x, point_wheel, point_share,
-                  tolerance, max_iterations, newton_sweeps, last_dofs, last_G):
+def compiled_step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls,
+                  last_interface):
     """Converged and committed step of size dt (s) to t_next (s) from the committed states of
-    both subsystems.
+    both subsystems; the packs below come as plain tuples (ttbi_common.newmark.plain_tuples) and
+    the kernel_packs.StepResult goes back as plain tuples too (kernel_packs.unpack_as makes the
+    pack of it), which spares numba's dispatcher the NamedTuples (kernel_packs module doc).
 
-    ``vehicle`` and ``track`` are the subsystems' ``compiled_step_inputs(dt)``; the states are
-    (u, v, a) of each integrator. The wheels are at wheel_x0 + speed t (m, m/s:
-    VehicleModel.wheel_positions_m); ``zone_rules`` are WheelRailContact.zone_inputs, ``profile``
-    RailProfile.kernel_tables(); the contact law and iteration parameters as for
-    stm_iteration.iterate_step. The iteration starts from the predicted wheel forces (N,
-    StaggeredTimeMarching._predicted_forces) at the last step's contact points carried along
-    with their wheels (x m, wheel, share of the wheel's force). ``last_dofs`` and ``last_G`` are the interface DOFs and G of the previous
-    call with this dt (reused when the DOFs are the same).
+    ``vehicle`` and ``track`` are the subsystems' kernel inputs for this dt
+    (ttbi_vehicle.vehicle_model.VehicleKernelInputs, ttbi_bridge.track_bridge_model.TrackKernelInputs),
+    the states their committed (u, v, a) (ttbi_common.newmark.StateArrays). ``contact``
+    (kernel_packs.ContactInputs) holds the wheels' kinematics (x = x0 + speed t, m, m/s:
+    VehicleModel.wheel_positions_m), the zone rules, the rail profile and the contact law. The
+    iteration starts from the predicted wheel forces (N, StaggeredTimeMarching._predicted_forces)
+    at the last step's contact points carried along with their wheels
+    (kernel_packs.ContactPoints), and stops as ``controls`` (kernel_packs.IterationControls)
+    say. ``last_interface`` is the interface block (DOFs and G) of the previous step of this dt
+    (ttbi_bridge.track_bridge_model.InterfaceBlock; reused when the DOFs are the same).
 
-    Returns (iterations, forces N, point x m, point force N, point wheel, point compression m,
-    point share, residual N, vehicle (u, v, a), track (u, v, a), interface DOFs, G, wheel x m);
-    iterations is the number of evaluations, or NOT_CONVERGED, OUTSIDE_INTERFACE, NOT_RAIL_DOFS
-    (the states returned are then the unchanged ones).
+    Returns a kernel_packs.StepResult; its contact.iterations is the number of evaluations, or
+    NOT_CONVERGED, OUTSIDE_INTERFACE, NOT_RAIL_DOFS (the states returned are then the unchanged
+    ones).
     """
-    # 0. Wheel positions, detection zones and the irregularity at their samples.
-    wheel_x = wheel_x0 + speed * t_next
-    rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets = zone_rules
-    bounds, xi, single, samples = zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets,
-                                              wide_offsets)
-    irregularity = np.empty(samples.size)
-    rail_profile_heights(samples, profile, irregularity)
+    vehicle = unpack_as(VehicleKernelInputs, vehicle)
+    track = unpack_as(TrackKernelInputs, track)
+    vehicle_state = unpack_as(StateArrays, vehicle_state)
+    track_state = unpack_as(StateArrays, track_state)
+    contact = unpack_as(ContactInputs, contact)
+    points = unpack_as(ContactPoints, points)
+    controls = unpack_as(IterationControls, controls)
+    last_interface = unpack_as(InterfaceBlock, last_interface)
+    return pack_as_plain(_step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls,
+                               last_interface))
 
-    (v_matrices, v_coefficients, v_factor, v_beta, v_gamma, gravity, wheel_dof, D) = vehicle
-    (t_matrices, t_coefficients, t_factor, t_beta, t_gamma, rail_flexibility, rail_position, node_x, lengths,
-     phi, element_dofs, line_start, line_end) = track
-    M, C = v_matrices
-    m_data, m_indices, m_indptr, c_data, c_indices, c_indptr = t_matrices
-    forward_rows, backward_rows, inverse_diagonal, inverse_diagonal_reversed = t_factor
-    (inverse,) = v_factor
+
+@njit(cache=True)
+def _step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls, last_interface):
+    """compiled_step on its packs."""
+    # 0. Wheel positions, detection zones and the irregularity at their samples.
+    wheel_x = contact.wheel_x0_m + contact.speed_mps * t_next
+    zones = zone_tables(wheel_x, contact.zones)
+    samples = zones.samples_m
+    irregularity = np.empty(samples.size)
+    rail_profile_heights(samples, contact.profile, irregularity)
 
     # 1. The rail interface and its loads under the predicted forces.
-    dofs, element_x0, element_length, element_phi, element_local, sample_local, sample_N = interface_tables(
-        node_x, lengths, phi, element_dofs, samples, point_x)
+    interface = interface_tables(track.line, samples, points.x_m)
+    dofs = interface.dofs
     b_pred = np.zeros(dofs.size)
-    outside = add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                              point_x, forces[point_wheel] * point_share, 1.0, b_pred)
+    outside = add_point_loads(interface, points.x_m, forces[points.wheel] * points.share, 1.0, b_pred)
     failed = (OUTSIDE_INTERFACE if outside else 0)
     # 2. G on the interface DOFs (the last one if the DOFs did not change).
-    G = interface_block(rail_flexibility, rail_position, dofs, last_dofs, last_G)
+    G = interface_block(track.rail_flexibility, track.rail_position, dofs, last_interface.dofs, last_interface.G)
     if G.shape[0] != dofs.size:
         failed = NOT_RAIL_DOFS
     if failed != 0:
-        return (failed, forces, point_x, forces, point_wheel, point_x, point_share, forces,
-                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, last_dofs, last_G, wheel_x)
+        unchanged = IterationResult(failed, forces, b_pred, points.x_m, forces, points.wheel, points.x_m,
+                                    points.share, forces)
+        return StepResult(unchanged, vehicle_state, track_state, last_interface, wheel_x)
 
     # 3. Both tentative steps under the predicted forces (predictor loads kept for step 5).
-    v_predictor = np.empty(vehicle_u.size)
-    y_pred = dense_step(M, C, vehicle_u, vehicle_v, vehicle_a, v_coefficients, v_predictor, False, inverse,
-                        gravity, wheel_dof, forces)[wheel_dof]
-    t_predictor = np.empty(track_u.size)
-    q_pred = sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, track_u, track_v, track_a,
-                         t_coefficients, t_predictor, False, forward_rows, backward_rows, inverse_diagonal,
-                         inverse_diagonal_reversed, _NO_LOAD, dofs, b_pred)[dofs]
+    vs, ts = vehicle_state, track_state
+    v_predictor = np.empty(vs.u.size)
+    y_pred = dense_step(vehicle.newmark, vs.u, vs.v, vs.a, v_predictor, False, vehicle.gravity_N, vehicle.wheel_dof,
+                        forces)[vehicle.wheel_dof]
+    t_predictor = np.empty(ts.u.size)
+    q_pred = sparse_step(track.newmark, ts.u, ts.v, ts.a, t_predictor, False, _NO_LOAD, dofs, b_pred)[dofs]
 
     # 4. The iteration.
-    (iterations, converged, b, new_x, new_force, new_wheel, new_compression, new_share, residual) = iterate_step(
-        bounds, xi, single, wheel_x, irregularity,
-        sample_local, sample_N, element_x0, element_length, element_phi, element_local, line_start, line_end,
-        y_pred, forces, D, q_pred, b_pred, G,
-        law, radius, hertz_G, linear_k,
-        forces, point_x, point_wheel, point_share,
-        tolerance, max_iterations, newton_sweeps)
-    if iterations <= 0:
-        return (iterations, converged, new_x, new_force, new_wheel, new_compression, new_share, residual,
-                vehicle_u, vehicle_v, vehicle_a, track_u, track_v, track_a, dofs, G, wheel_x)
+    result = iterate_step(zones, irregularity, interface, Predictions(y_pred, forces, vehicle.D, q_pred, b_pred, G),
+                          contact.law, points, controls)
+    if result.iterations <= 0:
+        return StepResult(result, vehicle_state, track_state, InterfaceBlock(dofs, G), wheel_x)
 
     # 5. Both commits under the converged forces.
-    vu = dense_step(M, C, vehicle_u, vehicle_v, vehicle_a, v_coefficients, v_predictor, True, inverse, gravity,
-                    wheel_dof, converged)
-    vv, va = newmark_update(vehicle_u, vehicle_v, vehicle_a, vu, v_beta, v_gamma, dt)
-    tu = sparse_step(m_data, m_indices, m_indptr, c_data, c_indices, c_indptr, track_u, track_v, track_a,
-                     t_coefficients, t_predictor, True, forward_rows, backward_rows, inverse_diagonal,
-                     inverse_diagonal_reversed, _NO_LOAD, dofs, b)
-    tv, ta = newmark_update(track_u, track_v, track_a, tu, t_beta, t_gamma, dt)
-    return (iterations, converged, new_x, new_force, new_wheel, new_compression, new_share, residual,
-            vu, vv, va, tu, tv, ta, dofs, G, wheel_x)
+    vn, tn = vehicle.newmark, track.newmark
+    vu = dense_step(vn, vs.u, vs.v, vs.a, v_predictor, True, vehicle.gravity_N, vehicle.wheel_dof, result.forces_N)
+    vv, va = newmark_update(vs.u, vs.v, vs.a, vu, vn.beta, vn.gamma, dt)
+    tu = sparse_step(tn, ts.u, ts.v, ts.a, t_predictor, True, _NO_LOAD, dofs, result.interface_loads_N)
+    tv, ta = newmark_update(ts.u, ts.v, ts.a, tu, tn.beta, tn.gamma, dt)
+    return StepResult(result, StateArrays(vu, vv, va), StateArrays(tu, tv, ta), InterfaceBlock(dofs, G), wheel_x)

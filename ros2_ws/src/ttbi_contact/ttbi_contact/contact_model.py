@@ -31,6 +31,7 @@ from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_numb
 
 from .hertz import (LAW_HERTZ, LAW_LINEAR, TREAD_TYPES, hertz_coefficient, hertz_compression, hertz_force,
                     law_force, law_force_and_stiffness, linearised_stiffness_N_per_m)
+from .kernel_packs import ContactLaw, ZoneRules, ZoneTables
 from .multipoint import contact_points, zone_contacts, zone_offsets_m
 
 NARROW_HALF_WIDTH_M = 2.0e-3
@@ -148,31 +149,29 @@ class WheelRailContact:
         if self.radius_m is None:
             return np.zeros(len(wheel_x_m), dtype=bool)
         wheel_x_m = np.ascontiguousarray(wheel_x_m, dtype=float)
-        return ~zone_tables(wheel_x_m, *self._multipoint_zone_inputs())[2]
+        return ~zone_tables(wheel_x_m, self._multipoint_zone_inputs()).single
 
     def zones(self, wheel_x_m: np.ndarray) -> "DetectionZones":
         """Every wheel's detection zone at positions x_w (m); fixed for one time step: the wide
         zone where it overlaps an RSSI, the narrow one elsewhere (module doc)."""
-        wheel_x_m = np.ascontiguousarray(wheel_x_m, dtype=float)
-        bounds, xi, single, samples = zone_tables(wheel_x_m, *self.zone_inputs)
-        return DetectionZones(wheel_x_m, bounds, xi, single, samples)
+        return DetectionZones(zone_tables(np.ascontiguousarray(wheel_x_m, dtype=float), self.zone_inputs))
 
     @property
-    def zone_inputs(self) -> tuple:
+    def zone_inputs(self) -> ZoneRules:
         """The zone rules as :func:`zone_tables` takes them after the wheel positions: RSSI starts
         and ends (m; none for a point follower), wide half-width (m), narrow and wide offsets (m)."""
         if self._zone_inputs is None:
             if self.point_contact:
                 # One sample under the wheel centre, whatever the RSSI (the point follower's zone).
-                self._zone_inputs = (np.zeros(0), np.zeros(0), 0.0, np.zeros(1), np.zeros(1))
+                self._zone_inputs = ZoneRules(np.zeros(0), np.zeros(0), 0.0, np.zeros(1), np.zeros(1))
             else:
                 self._zone_inputs = self._multipoint_zone_inputs()
         return self._zone_inputs
 
-    def _multipoint_zone_inputs(self) -> tuple:
+    def _multipoint_zone_inputs(self) -> ZoneRules:
         extents = self.rssi_extents if self.radius_m is not None else np.zeros((0, 2))
-        return (np.ascontiguousarray(extents[:, 0]), np.ascontiguousarray(extents[:, 1]),
-                self.wide_half_width_m, self._narrow, self._wide)
+        return ZoneRules(np.ascontiguousarray(extents[:, 0]), np.ascontiguousarray(extents[:, 1]),
+                         self.wide_half_width_m, self._narrow, self._wide)
 
     def input_profile(self, rail_profile):
         """The profile the contact is evaluated on: the rail profile itself, or for
@@ -199,6 +198,11 @@ class WheelRailContact:
         point of ``contact.search: rigid_wheel_path``)."""
         return -1.0 if self.radius_m is None or self.point_contact else float(self.radius_m)
 
+    @property
+    def kernel_law(self) -> ContactLaw:
+        """The contact law as the compiled kernels take it (evaluate_zones, newton_forces)."""
+        return ContactLaw(self.law, self.radius_or_point_m, self.G or 0.0, float(self.linear_k))
+
     def evaluate(self, zones: "DetectionZones", wheel_disp_m, surface_m) -> ContactState:
         """Contact forces for wheel-centre displacements y_w (m) over rail surfaces s (m).
 
@@ -212,9 +216,8 @@ class WheelRailContact:
             return ContactState(self.prescribed.copy(), x_w.copy(), self.prescribed.copy(), np.arange(n))
         cap = zones.samples.size + n
         out_x, out_c, out_f, out_w = np.empty(cap), np.empty(cap), np.empty(cap), np.empty(cap, dtype=np.int64)
-        count = evaluate_zones(zones.bounds, zones.xi, zones.single, x_w, np.ascontiguousarray(wheel_disp_m, float),
-                               np.ascontiguousarray(surface_m, float), self.radius_or_point_m, self.law,
-                               self.G or 0.0, float(self.linear_k), out_x, out_c, out_f, out_w)
+        count = evaluate_zones(zones.tables, np.ascontiguousarray(wheel_disp_m, float),
+                               np.ascontiguousarray(surface_m, float), self.kernel_law, out_x, out_c, out_f, out_w)
         point_f = out_f[:count].copy()
         point_w = out_w[:count].copy()
         return ContactState(np.bincount(point_w, weights=point_f, minlength=n), out_x[:count].copy(), point_f,
@@ -252,22 +255,24 @@ class DetectionZones:
     """The detection zones of all wheels for one time step, and their sample points.
 
     Zone i holds the samples ``bounds[i]:bounds[i + 1]`` at x = wheel_x_m[i] + xi; ``single``
-    marks the narrow zones (one contact point).
+    marks the narrow zones (one contact point). ``tables``: the same as the kernels take them.
     """
 
-    def __init__(self, wheel_x_m: np.ndarray, bounds: np.ndarray, xi: np.ndarray, single: np.ndarray,
-                 samples: np.ndarray):
-        self.wheel_x_m = wheel_x_m
-        self.bounds = bounds
-        self.xi = xi
-        self.single = single
-        self.samples = samples
+    def __init__(self, tables: ZoneTables):
+        self.tables = tables
+        self.wheel_x_m, self.bounds, self.xi, self.single, self.samples = tables
 
 
 @njit(cache=True)
-def zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets, wide_offsets):
-    """(bounds, xi, single, samples) of :class:`DetectionZones` for wheels at x (m): a wheel
-    whose wide zone (half-width a) overlaps an RSSI [start, end] gets the wide offsets."""
+def zone_tables(wheel_x, rules):
+    """The :class:`kernel_packs.ZoneTables` of wheels at x (m) under the :class:`ZoneRules`
+    ``rules``: a wheel whose wide zone (half-width a) overlaps an RSSI [start, end] gets the
+    wide offsets, the others the narrow ones."""
+    rssi_start = rules.rssi_start_m
+    rssi_end = rules.rssi_end_m
+    wide_half_width = rules.wide_half_width_m
+    narrow_offsets = rules.narrow_offsets_m
+    wide_offsets = rules.wide_offsets_m
     n = wheel_x.size
     single = np.ones(n, dtype=np.bool_)
     bounds = np.zeros(n + 1, dtype=np.int64)
@@ -283,16 +288,25 @@ def zone_tables(wheel_x, rssi_start, rssi_end, wide_half_width, narrow_offsets, 
         for j in range(offsets.size):
             xi[bounds[i] + j] = offsets[j]
             samples[bounds[i] + j] = wheel_x[i] + offsets[j]
-    return bounds, xi, single, samples
+    return ZoneTables(wheel_x, bounds, xi, single, samples)
 
 
 @njit(cache=True)
-def evaluate_zones(bounds, xi, single, wheel_x, wheel_disp, surface, radius, law, hertz_G, linear_k,
-                   out_x, out_compression, out_force, out_wheel):
-    """Contact points of all wheels (paper 2.5.3): for each wheel in turn, the zone search
-    (multipoint.zone_contacts; a wheel without contact keeps one point of zero force under its
-    centre) and the contact law at each point. Writes x (m), compression (m), force (N) and
-    wheel index of every point, wheel by wheel; returns the number of points."""
+def evaluate_zones(zones, wheel_disp, surface, contact_law, out_x, out_compression, out_force, out_wheel):
+    """Contact points of all wheels (paper 2.5.3) on the detection zones ``zones``
+    (:class:`kernel_packs.ZoneTables`) under the :class:`kernel_packs.ContactLaw`: for each wheel
+    in turn, the zone search (multipoint.zone_contacts; a wheel without contact keeps one point
+    of zero force under its centre) and the contact law at each point. Writes x (m),
+    compression (m), force (N) and wheel index of every point, wheel by wheel; returns the
+    number of points."""
+    bounds = zones.bounds
+    xi = zones.xi_m
+    single = zones.single
+    wheel_x = zones.wheel_x_m
+    radius = contact_law.radius_m
+    law = contact_law.code
+    hertz_G = contact_law.hertz_G
+    linear_k = contact_law.linear_k_N_per_m
     count = 0
     for i in range(wheel_x.size):
         lo, hi = bounds[i], bounds[i + 1]
@@ -315,9 +329,9 @@ def evaluate_zones(bounds, xi, single, wheel_x, wheel_disp, surface, radius, law
 
 
 @njit(cache=True, fastmath=REORDER_SUMS)
-def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz_G, linear_k, sweeps):
+def newton_forces(point_compression, point_wheel, forces, compliance, contact_law, sweeps):
     """Next STM iterate of the wheel forces (N) from an evaluation made under ``forces``
-    (stm.py, module doc).
+    (stm.py, module doc), for the :class:`kernel_packs.ContactLaw` ``contact_law``.
 
     Within a step the compression of every contact point of wheel i changes by
     -[C (f - forces)]_i when the wheel forces change to f (C: the wheels' compliance, m/N,
@@ -327,6 +341,9 @@ def newton_forces(point_compression, point_wheel, forces, compliance, law, hertz
     take the curvature of the Hertz law into account, which leaves for the next evaluation
     only the change of the contact points themselves. Hertz forces stay >= 0.
     """
+    law = contact_law.code
+    hertz_G = contact_law.hertz_G
+    linear_k = contact_law.linear_k_N_per_m
     n = forces.size
     f = forces.copy()
     change = np.empty(n)           # compression change of each wheel's points (m)

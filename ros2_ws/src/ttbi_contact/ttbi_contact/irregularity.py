@@ -78,6 +78,8 @@ from numba import njit
 
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number
 
+from .kernel_packs import ProfileTables
+
 # ---------------------------------------------------------------------------------------------
 # Spectra
 # ---------------------------------------------------------------------------------------------
@@ -238,9 +240,11 @@ NO_TABLES = (np.zeros(0), np.zeros(0), np.zeros(1, dtype=np.int64), np.zeros(0))
 
 @njit(cache=True)
 def rail_profile_heights(x, tables, out):
-    """out[i] = r(x_i) of a whole rail profile, ``tables`` = RailProfile.kernel_tables(): the
-    random profile (if any), then the RSSI, then the sinusoids (RailProfile.height_m), then
-    any tabulated paths (none for a RailProfile)."""
+    """out[i] = r(x_i) of a whole rail profile, ``tables`` = RailProfile.kernel_tables() (the
+    fields of kernel_packs.ProfileTables, in that order): the random profile (if any), then the
+    RSSI, then the sinusoids (RailProfile.height_m), then any tabulated paths (none for a
+    RailProfile). The fields are unpacked by position, so that a plain tuple in the same order
+    (rigid_wheel_path.RigidWheelPathProfile.kernel_tables) is taken too."""
     (has_random, g, dg_dx, dx, w0, offset, rssi_start, rssi_length, rssi_amplitude,
      sin_amplitude, sin_wavelength, sin_start, sin_end, path_first_x, path_spacing, path_bounds, path_values) = tables
     out[:] = 0.0
@@ -443,10 +447,10 @@ class RailProfile:
                     for name in ("amplitude_m", "wavelength_m", "start_m", "end_m")]
         envelope = (self.random.kernel_tables() if self.random is not None
                     else (_NO_ENVELOPE, _NO_ENVELOPE, 1.0, 0.0, 0.0))
-        self._kernel_tables = (self.random is not None, *envelope, self._rssi_start_m, self._rssi_length_m,
-                               self._rssi_amplitude_m, *sinusoid, *NO_TABLES)
+        self._kernel_tables = ProfileTables(self.random is not None, *envelope, self._rssi_start_m,
+                                            self._rssi_length_m, self._rssi_amplitude_m, *sinusoid, *NO_TABLES)
 
-    def kernel_tables(self) -> tuple:
+    def kernel_tables(self) -> ProfileTables:
         """The whole profile as :func:`rail_profile_heights` takes it (also inside the compiled
         STM step, ttbi_contact.compiled_step)."""
         return self._kernel_tables

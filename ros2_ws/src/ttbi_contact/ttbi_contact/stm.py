@@ -52,13 +52,13 @@ from typing import Protocol
 
 import numpy as np
 
-from ttbi_bridge.track_bridge_model import NO_INTERFACE
-from ttbi_common.newmark import newmark_parameters
+from ttbi_common.newmark import newmark_parameters, plain_tuples
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
 from .compiled_step import NOT_RAIL_DOFS, compiled_step
 from .contact_model import ContactState, WheelRailContact
 from .hertz import LAW_HERTZ
+from .kernel_packs import ContactInputs, ContactPoints, IterationControls, Predictions, ProfileTables, StepResult, unpack_as
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
 NEWTON_SWEEPS = 3       # Newton steps on the condensed model per evaluation (contact_model.newton_forces)
@@ -150,8 +150,8 @@ class StaggeredTimeMarching:
         # The whole step as one compiled call when both subsystems are this process's models
         # (compiled_step.py; False: always through the subsystems' methods, as for ROS proxies).
         self.use_compiled_step = True
-        self._compiled = {}
-        self._last_interface = {}        # step size -> (interface DOFs, G) of the last compiled step
+        self._contact_arguments = None   # kernel_packs.ContactInputs of the compiled step (plain), made on first use
+        self._controls = None            # kernel_packs.IterationControls of the last step
 
     # ------------------------------------------------------------------ static start
     def static_start(self, t0: float = 0.0) -> ContactState:
@@ -232,48 +232,43 @@ class StaggeredTimeMarching:
         return np.maximum(f_pred, 0.0) if self.contact.law == LAW_HERTZ else f_pred
 
     def _compiled_inputs(self, dt: float):
-        """(vehicle, track, fixed) inputs of the compiled step for step size dt, or None when a
-        subsystem is not a model of this process (a ROS 2 proxy) or ``use_compiled_step`` is off."""
-        if not self.use_compiled_step:
+        """(vehicle, track, contact) inputs of the compiled step for step size dt: the subsystems'
+        step-size contexts (ttbi_vehicle.vehicle_model.VehicleStepContext,
+        ttbi_bridge.track_bridge_model.TrackStepContext) and kernel_packs.ContactInputs as plain
+        tuples; None when a subsystem is not a model of this process (a ROS 2 proxy), the vehicle
+        has no DOFs or ``use_compiled_step`` is off."""
+        local = hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs")
+        if not (self.use_compiled_step and local):
             return None
-        inputs = self._compiled.get(dt)
-        if inputs is None:
-            local = (hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs"))
-            vehicle = self.vehicle.compiled_step_inputs(dt) if local else None
-            inputs = False
-            if vehicle is not None:
-                c = self.contact
-                # What compiled_step takes after t_next and before the forces: kinematics, zone
-                # rules, rail profile, contact law (fixed for a run).
-                fixed = (self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
-                         self.profile.kernel_tables(), c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k))
-                inputs = (vehicle, self.track.compiled_step_inputs(dt), fixed)
-            self._compiled[dt] = inputs
-        return inputs or None
+        vehicle = self.vehicle.step_context(dt)
+        if vehicle.kernel_inputs is None:
+            return None
+        if self._contact_arguments is None:
+            # The vehicle's kinematics, zone rules, rail profile and contact law (fixed for a run).
+            c = self.contact
+            self._contact_arguments = plain_tuples(ContactInputs(
+                self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
+                ProfileTables(*self.profile.kernel_tables()), c.kernel_law))
+        return vehicle, self.track.step_context(dt), self._contact_arguments
 
-    def _method_step(self, step, dt, zones, x_w, irregularity, forces, point_x, point_wheel, shares, tol):
+    def _method_step(self, step, dt, zones, irregularity, forces, points, controls):
         """The step through the subsystems' methods (module doc): tentative steps under the
-        predicted forces, the compiled iteration on their affine responses, then both commits."""
-        load = forces[point_wheel] * shares
-        rail = self.track.rail_interface(zones.samples, point_x)
-        b_pred = rail.load_vector(point_x, load)
+        predicted forces, the compiled iteration on their affine responses, then both commits.
+        Returns the iteration's kernel_packs.IterationResult."""
+        load = forces[points.wheel] * points.share
+        rail = self.track.rail_interface(zones.samples, points.x_m)
+        b_pred = rail.load_vector(points.x_m, load)
         y_pred, q_pred = self._predictions(step, dt, forces, rail.dofs, b_pred)
         D = self.vehicle.wheel_flexibility_m_per_N(dt)
         G = self.track.interface_flexibility(dt, rail.dofs)
-        c = self.contact
-        (iterations, forces, b, new_x, new_force, new_wheel, new_compression, new_share, residual) = iterate_step(
-            zones.bounds, zones.xi, zones.single, x_w, irregularity,
-            rail.sample_local, rail.sample_N, rail.element_x0_m, rail.element_length_m, rail.element_phi,
-            rail.element_local, rail.line_start_m, rail.line_end_m,
-            y_pred, forces.copy(), D, q_pred, b_pred, G,
-            c.law, c.radius_or_point_m, c.G or 0.0, float(c.linear_k),
-            forces, point_x, point_wheel, shares,
-            tol, self.solver.max_iterations, NEWTON_SWEEPS)
-        if iterations > 0:
+        result = iterate_step(zones.tables, irregularity, rail.tables,
+                              Predictions(y_pred, forces.copy(), D, q_pred, b_pred, G), self.contact.kernel_law,
+                              points, controls)
+        if result.iterations > 0:
             # Step 3: both subsystems complete the step under the converged forces.
-            self.vehicle.commit(step, dt, forces)
-            self.track.commit(step, dt, rail.dofs, b)
-        return iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual
+            self.vehicle.commit(step, dt, result.forces_N)
+            self.track.commit(step, dt, rail.dofs, result.interface_loads_N)
+        return result
 
     # ------------------------------------------------------------------ one step
     def step(self, step: int, t_next: float, dt: float):
@@ -289,37 +284,40 @@ class StaggeredTimeMarching:
         tol = self.solver.tolerance * self.force_scale_N
         forces = self._predicted_forces(dt)
         # Contact points of the previous step, carried along with their wheels (one speed).
-        points = self.state
-        point_x = points.point_x_m + self.vehicle.speed_mps * dt
-        shares = points.shares()
+        last = self.state
+        points = ContactPoints(last.point_x_m + self.vehicle.speed_mps * dt, last.point_wheel, last.shares())
+        controls = self._controls
+        if controls is None or controls.tolerance_N != tol:
+            controls = self._controls = IterationControls(tol, self.solver.max_iterations, NEWTON_SWEEPS)
         compiled = self._compiled_inputs(dt)
         if compiled is not None:
             # Both subsystems are this process's models: the whole step in one compiled call.
-            last_dofs, last_G = self._last_interface.get(dt, NO_INTERFACE)
-            vehicle, track, fixed = compiled
-            (iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual,
-             vu, vv, va, tu, tv, ta, dofs, G, x_w) = compiled_step(
-                vehicle, *self.vehicle.committed_state(), track, *self.track.committed_state(), dt, t_next, *fixed,
-                forces, point_x, points.point_wheel, shares, tol, self.solver.max_iterations, NEWTON_SWEEPS,
-                last_dofs, last_G)
-            self._last_interface[dt] = (dofs, G)
-            if iterations > 0:
-                self.vehicle.set_committed_state(vu, vv, va)
-                self.track.set_committed_state(tu, tv, ta)
+            vehicle, track, contact = compiled
+            done = unpack_as(StepResult, compiled_step(
+                vehicle.kernel_arguments, tuple(self.vehicle.committed_state()), track.kernel_arguments,
+                tuple(self.track.committed_state()), dt, t_next, contact, forces, tuple(points), tuple(controls),
+                tuple(track.last_interface)))
+            track.last_interface = done.interface
+            x_w = done.wheel_x_m
+            result = done.contact
+            if result.iterations > 0:
+                self.vehicle.set_committed_state(*done.vehicle)
+                self.track.set_committed_state(*done.track)
         else:
             x_w = self.vehicle.wheel_positions_m(t_next)
             zones = self.contact.zones(x_w)
             irregularity = self.profile.height_m(zones.samples)
-            iterations, forces, new_x, new_force, new_wheel, new_compression, new_share, residual = \
-                self._method_step(step, dt, zones, x_w, irregularity, forces, point_x, points.point_wheel, shares,
-                                  tol)
+            result = self._method_step(step, dt, zones, irregularity, forces, points, controls)
+        iterations = result.iterations
+        residual = result.residual_N
         if iterations == OUTSIDE_INTERFACE:
             raise ValueError(f"step {step}: a contact force lies outside the rail elements of its detection zones")
         if iterations == NOT_RAIL_DOFS:
             raise ValueError(f"step {step}: the rail interface holds DOFs that are not rail DOFs")
         if iterations > 0:
             self._history = (dt, self.state.wheel_force_N)
-            self.state = ContactState(forces, new_x, new_force, new_wheel, new_compression, new_share)
+            self.state = ContactState(result.forces_N, result.point_x_m, result.point_force_N, result.point_wheel,
+                                      result.point_compression_m, result.point_share)
             return self.state, int(iterations)
         worst = int(np.argmax(np.abs(residual)))
         raise ConvergenceError(

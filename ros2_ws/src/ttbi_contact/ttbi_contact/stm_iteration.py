@@ -26,61 +26,64 @@ from ttbi_bridge.rail_interface import add_point_loads, point_load_entries, rail
 from ttbi_common.kernel_flags import REORDER_SUMS
 
 from .contact_model import evaluate_zones, newton_forces
+from .kernel_packs import IterationResult
 
 NOT_CONVERGED = -1
 OUTSIDE_INTERFACE = -2
 
 
 @njit(cache=True)
-def iterate_step(bounds, xi, single, wheel_x, irregularity,
-                 sample_local, sample_N, element_x0, element_length, element_phi, element_local, line_start,
-                 line_end,
-                 y_pred, f_pred, D, q_pred, b_pred, G,
-                 law, radius, hertz_G, linear_k,
-                 forces, point_x, point_wheel, point_share,
-                 tolerance, max_iterations, newton_sweeps):
+def iterate_step(zones, irregularity, interface, prediction, contact_law, points, controls):
     """Converged wheel forces of one step (see the module doc).
 
-    Inputs: the detection zones (bounds, xi, single, wheel_x: contact_model.DetectionZones)
-    and the irregularity at their samples (m); the rail interface tables (RailInterface); the
-    predictions and flexibilities of both subsystems; the contact law (hertz.LAW_*, radius m or
-    -1, G m/N^(2/3), k N/m); the predicted wheel forces (N) and the contact points they act at
-    (x m, wheel index, share of the wheel's force).
+    Inputs: the detection zones (kernel_packs.ZoneTables) and the irregularity at their samples
+    (m); the rail interface (ttbi_bridge.rail_interface.InterfaceTables); the predictions and
+    flexibilities of both subsystems (kernel_packs.Predictions; the iteration starts from the
+    predicted wheel forces); the contact law (kernel_packs.ContactLaw); the contact points
+    those forces act at (kernel_packs.ContactPoints: x m, wheel index, share of the wheel's
+    force); tolerance and limits (kernel_packs.IterationControls).
 
-    Returns (iterations, forces N, interface loads N, point x m, point force N, point wheel,
-    point compression m, point share of its wheel's force, residual N): iterations is the
-    number of evaluations, or NOT_CONVERGED (the residual tells which wheel) or
-    OUTSIDE_INTERFACE.
+    Returns a kernel_packs.IterationResult: iterations is the number of evaluations, or
+    NOT_CONVERGED (the residual tells which wheel) or OUTSIDE_INTERFACE.
     """
+    wheel_x = zones.wheel_x_m
+    y_pred = prediction.wheel_disp_m
+    f_pred = prediction.wheel_forces_N
+    q_pred = prediction.interface_disp
+    b_pred = prediction.interface_loads_N
+    D = prediction.D
+    G = prediction.G
+    point_x = points.x_m
+    point_wheel = points.wheel
+    point_share = points.share
     n_w = wheel_x.size
     n_i = q_pred.size
     n_s = irregularity.size
     cap = n_s + n_w
-    forces = forces.copy()
-    compliance = _wheel_compliance(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                                   point_x, point_wheel, point_share, D, G)
+    forces = f_pred.copy()
+    compliance = _wheel_compliance(interface, point_x, point_wheel, point_share, D, G)
     if compliance.shape[0] == 0:
-        return (OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share, forces)
+        return IterationResult(OUTSIDE_INTERFACE, forces, b_pred, point_x, forces, point_wheel, point_x, point_share,
+                               forces)
     counts = np.bincount(point_wheel, minlength=n_w)
     surface = np.empty(n_s)
     out_x, out_c, out_f = np.empty(cap), np.empty(cap), np.empty(cap)
     out_w = np.empty(cap, dtype=np.int64)
     b = b_pred
     residual = np.zeros(n_w)
-    for k in range(max_iterations):
+    for k in range(controls.max_iterations):
         if k == 0:
             y, q = y_pred, q_pred
         else:
             b = np.zeros(n_i)
-            if add_point_loads(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                               point_x, forces[point_wheel] * point_share, 1.0, b):
-                return (OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x, point_share, forces)
+            if add_point_loads(interface, point_x, forces[point_wheel] * point_share, 1.0, b):
+                return IterationResult(OUTSIDE_INTERFACE, forces, b, point_x, forces, point_wheel, point_x,
+                                       point_share, forces)
             y = _affine(y_pred, D, forces, f_pred)
             q = _affine(q_pred, G, b, b_pred)
-        rail_displacement_into(sample_local, sample_N, q, surface)
+        rail_displacement_into(interface.sample_local, interface.sample_N, q, surface)
         surface += irregularity
-        n_p = evaluate_zones(bounds, xi, single, wheel_x, y, surface, radius, law, hertz_G, linear_k,
-                             out_x, out_c, out_f, out_w)
+        n_p = evaluate_zones(zones, y, surface, contact_law, out_x, out_c, out_f, out_w)
         new_wheel = out_w[:n_p].copy()
         new_counts = np.bincount(new_wheel, minlength=n_w)
         totals = np.zeros(n_w)
@@ -91,20 +94,19 @@ def iterate_step(bounds, xi, single, wheel_x, irregularity,
         for j in range(n_p):
             w = new_wheel[j]
             share[j] = out_f[j] / totals[w] if totals[w] > 0.0 else 1.0 / new_counts[w]
-        if np.max(np.abs(residual)) <= tolerance and np.all(new_counts == counts):
-            return (k + 1, forces, b, out_x[:n_p].copy(), forces[new_wheel] * share, new_wheel,
-                    out_c[:n_p].copy(), share, residual)
-        forces = newton_forces(out_c[:n_p], new_wheel, forces, compliance, law, hertz_G, linear_k, newton_sweeps)
+        if np.max(np.abs(residual)) <= controls.tolerance_N and np.all(new_counts == counts):
+            return IterationResult(k + 1, forces, b, out_x[:n_p].copy(), forces[new_wheel] * share, new_wheel,
+                                   out_c[:n_p].copy(), share, residual)
+        forces = newton_forces(out_c[:n_p], new_wheel, forces, compliance, contact_law, controls.newton_sweeps)
         point_x = out_x[:n_p].copy()
         point_wheel = new_wheel
         point_share = share
         counts = new_counts
-    return (NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, point_share, residual)
+    return IterationResult(NOT_CONVERGED, forces, b, point_x, forces, point_wheel, point_x, point_share, residual)
 
 
 @njit(cache=True, fastmath=REORDER_SUMS)
-def _wheel_compliance(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                      point_x, point_wheel, point_share, D, G):
+def _wheel_compliance(interface, point_x, point_wheel, point_share, D, G):
     """C = D + B^T G B (m/N) for contact points at x (m) carrying ``point_share`` of their
     wheel's force: row w of B holds the nodal loads of a unit force on wheel w, at most four
     per point (rail_interface.point_load_entries), so the sum runs over those non-zeros only.
@@ -114,8 +116,7 @@ def _wheel_compliance(element_x0, element_length, element_phi, element_local, li
     dof = np.empty((n_p, 4), dtype=np.int64)
     load = np.empty((n_p, 4))
     for j in range(n_p):
-        found = point_load_entries(element_x0, element_length, element_phi, element_local, line_start, line_end,
-                                   point_x[j], dof[j], load[j])
+        found = point_load_entries(interface, point_x[j], dof[j], load[j])
         if found < 0:
             return np.empty((0, 0))
         for m in range(4):

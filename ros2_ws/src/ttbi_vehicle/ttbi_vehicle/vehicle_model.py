@@ -11,11 +11,14 @@ for the step size; then a commit with the converged forces.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import NamedTuple
+
 import numpy as np
 import scipy.linalg
 
 from ttbi_common.constants import GRAVITY_MPS2
-from ttbi_common.newmark import NewmarkIntegrator
+from ttbi_common.newmark import DenseStepInputs, NewmarkIntegrator, StateArrays, plain_tuples
 
 from .railcar import N_DOF, WHEEL_DOFS, gravity_load, railcar_matrices
 from .vehicle_scenario import VehicleParameters
@@ -23,6 +26,24 @@ from .vehicle_scenario import VehicleParameters
 CONTACT_HERTZ = "hertz"
 CONTACT_LINEAR = "linear_spring"
 CONTACT_PRESCRIBED = "prescribed"
+
+
+class VehicleKernelInputs(NamedTuple):
+    """The vehicle's fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step)."""
+
+    newmark: DenseStepInputs     # the train's M, C, predictor coefficients, K_eff^-1, beta, gamma
+    gravity_N: np.ndarray        # gravity load on every DOF (N, upward positive)
+    wheel_dof: np.ndarray        # the DOF of every wheel (int64)
+    D: np.ndarray                # wheel flexibility (m/N): VehicleModel.wheel_flexibility_m_per_N
+
+
+@dataclass(frozen=True)
+class VehicleStepContext:
+    """What the vehicle keeps for one step size dt (s), computed once."""
+
+    D: np.ndarray                               # wheel flexibility (m/N)
+    kernel_inputs: VehicleKernelInputs | None   # None for a vehicle without DOFs (a moving force)
+    kernel_arguments: tuple | None              # the same as plain tuples, as the compiled step is called
 
 
 class VehicleModel:
@@ -64,7 +85,7 @@ class VehicleModel:
             self.wheel_dof = np.zeros(0, dtype=int)
             self.body_dof = np.zeros(0, dtype=int)
         self.integrator = NewmarkIntegrator(M, C, K, beta, gamma) if M is not None else None
-        self._flexibility = {}
+        self._step_contexts: dict[float, VehicleStepContext] = {}
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -141,28 +162,33 @@ class VehicleModel:
         """D[i, j]: wheel-centre displacement of wheel i (m, up) at the end of a step of size dt
         per newton of upward force on wheel j: the wheel rows and columns of K_eff^-1
         (ttbi_common.newmark). A fixed property of the train for a step size."""
-        if dt not in self._flexibility:
+        return self.step_context(dt).D
+
+    def step_context(self, dt: float) -> VehicleStepContext:
+        """The wheel flexibility and the compiled step's inputs (:class:`VehicleKernelInputs`:
+        the integrator's matrices, predictor coefficients and inverse, the gravity loads, the
+        wheel DOFs and D) for step size dt (s), computed once."""
+        context = self._step_contexts.get(dt)
+        if context is None:
             if self.integrator is None:
-                self._flexibility[dt] = np.zeros((self.n_wheels, self.n_wheels))
+                context = VehicleStepContext(np.zeros((self.n_wheels, self.n_wheels)), None, None)
             else:
                 inverse = self.integrator.effective_solver(dt).solve(np.eye(self.integrator.n))
-                self._flexibility[dt] = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
-        return self._flexibility[dt]
+                D = inverse[np.ix_(self.wheel_dof, self.wheel_dof)].copy()
+                inputs = VehicleKernelInputs(self.integrator.kernel_inputs(dt), self.gravity,
+                                             self.wheel_dof.astype(np.int64), D)
+                context = VehicleStepContext(D, inputs, plain_tuples(inputs))
+            self._step_contexts[dt] = context
+        return context
 
-    def compiled_step_inputs(self, dt: float) -> tuple | None:
-        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step): the
-        integrator's matrices, predictor coefficients and inverse, the gravity loads, the
-        wheel DOFs and the wheel flexibility D; None for a vehicle without DOFs."""
-        if self.integrator is None:
-            return None
-        matrices, coefficients, factor = self.integrator.kernel_inputs(dt)
-        return (matrices, coefficients, factor, self.integrator.beta, self.integrator.gamma, self.gravity,
-                self.wheel_dof.astype(np.int64), self.wheel_flexibility_m_per_N(dt))
+    def compiled_step_inputs(self, dt: float) -> VehicleKernelInputs | None:
+        """The fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step; None for
+        a vehicle without DOFs): those of :meth:`step_context`."""
+        return self.step_context(dt).kernel_inputs
 
-    def committed_state(self) -> tuple:
+    def committed_state(self) -> StateArrays:
         """(u, v, a) of the committed state, for a compiled step (ttbi_contact.compiled_step)."""
-        s = self.integrator.state
-        return s.u, s.v, s.a
+        return self.integrator.state_arrays()
 
     def set_committed_state(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
         """Keep the state a compiled step committed (ttbi_contact.compiled_step)."""
