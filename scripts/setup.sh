@@ -2,13 +2,24 @@
 # Set up the TTBI development environment, idempotently:
 #   1. .venv (Python 3.11) in the repo root, if missing or broken;
 #   2. pip install -r requirements.txt (skipped while .venv/.requirements.sha256 matches);
-#      Debian's chromium for the dashboard's browser tests (skipped when installed);
+#      with --browser (scripts/test.sh passes it): Debian's chromium for the dashboard's browser
+#      tests (skipped when installed; the twin and the studies do not need it);
 #   3. rewrite the build-host Python paths in the ROS message wheels' exported CMake files;
 #   4. colcon build --symlink-install in ros2_ws (skipped while nothing under ros2_ws/src changed);
 #   5. compile the numba kernels into .venv/numba-cache (skipped while no kernel module changed).
-# Quiet on success (one line per stage); on failure says what failed and where the log is.
+# One line per stage, and from a long stage (pip, apt, colcon, numba) a line every 10 s in its first
+# minute, then every 30 s, saying what it is doing; on failure says what failed and where the log is.
 # Environment: PYTHON (interpreter for a new venv, default python3), TTBI_FORCE_BUILD=1 (rebuild).
 set -euo pipefail
+
+WANT_BROWSER=0
+for arg in "$@"; do
+    case "$arg" in
+        --browser) WANT_BROWSER=1 ;;
+        -h|--help) sed -n '2,11p' "$0"; echo "usage: scripts/setup.sh [--browser]"; exit 0 ;;
+        *) echo "setup: unknown argument: $arg (allowed: --browser)" >&2; exit 2 ;;
+    esac
+done
 
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$REPO_ROOT/.venv"
@@ -36,6 +47,28 @@ if ! flock -n 9; then
     say "waiting for another set-up of this checkout to finish"
     flock 9
 fi
+
+# with_heartbeat LABEL LOG COMMAND...: runs COMMAND with its output in LOG and, while it runs (every
+# 10 s in the first minute, then every 30 s), prints "setup: LABEL: still running (N s): <the log's
+# last line>", so that a long stage on a busy machine is not silent. Returns COMMAND's exit status.
+with_heartbeat() {
+    local label="$1" log="$2" pid rc waited=0 last
+    shift 2
+    "$@" >"$log" 2>&1 &
+    pid=$!
+    while kill -0 "$pid" 2>/dev/null; do
+        sleep 1
+        waited=$((waited + 1))
+        # every 10 s in the first minute, then every 30 s
+        if { [ $((waited % 30)) -eq 0 ] || { [ "$waited" -le 60 ] && [ $((waited % 10)) -eq 0 ]; }; } &&
+            kill -0 "$pid" 2>/dev/null; then
+            last="$(tail -n 1 "$log" 2>/dev/null | tr -d '\r' | cut -c1-110)"
+            printf 'setup: %s: still running (%d s)%s\n' "$label" "$waited" "${last:+: $last}" >&3
+        fi
+    done
+    wait "$pid"; rc=$?
+    return "$rc"
+}
 
 # pip on this machine warns about every missing local index location: drop those lines.
 filter_pip() { grep -v -E "^WARNING: Location '?file:///opt/pypi[^ ]* is ignored" || true; }
@@ -91,7 +124,9 @@ else
     log="$LOG_DIR/pip-install.log"
     start=$SECONDS
     rm -f "$REQ_STAMP"
-    if ! "$VENV/bin/python" -m pip install --no-input -r "$REQ" 2>&1 | filter_pip >"$log"; then
+    say "requirements: installing (pip install -r requirements.txt; several minutes on a new venv)"
+    pip_install() { "$VENV/bin/python" -m pip install --no-input --progress-bar off -r "$REQ" 2>&1 | filter_pip; }
+    if ! with_heartbeat "requirements" "$log" pip_install; then
         fail "pip install -r requirements.txt" "$log"
     fi
     printf '%s\n' "$req_hash" >"$REQ_STAMP"
@@ -99,15 +134,18 @@ else
 fi
 
 # --- 2b. a real browser for the dashboard tests: Debian's chromium (no browser download) -----------
-if command -v chromium >/dev/null 2>&1; then
+if [ "$WANT_BROWSER" = 0 ]; then
+    :   # only the browser tests need it (scripts/test.sh asks with --browser)
+elif command -v chromium >/dev/null 2>&1; then
     say "chromium: ok"
 elif [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
     log="$LOG_DIR/apt-chromium.log"
     start=$SECONDS
     # Another apt or dpkg (unattended upgrades, a second set-up) may hold the dpkg lock: apt waits
     # for it up to 10 min (DPkg::Lock::Timeout), and apt_get says so while it waits.
-    if ! { apt_get update && DEBIAN_FRONTEND=noninteractive apt_get install -y --no-install-recommends chromium; } \
-        >"$log" 2>&1; then
+    say "chromium: installing (apt-get install chromium, for the dashboard's browser tests)"
+    apt_chromium() { apt_get update && DEBIAN_FRONTEND=noninteractive apt_get install -y --no-install-recommends chromium; }
+    if ! with_heartbeat "chromium" "$log" apt_chromium; then
         fail "apt-get install chromium (needed by the dashboard's browser tests)" "$log"
     fi
     say "chromium: installed ($((SECONDS - start)) s, log $log)"
@@ -173,9 +211,12 @@ else
     log="$LOG_DIR/colcon-build.log"
     start=$SECONDS
     rm -f "$BUILD_STAMP"
-    if ! (cd "$WS" && colcon build --symlink-install \
-        --event-handlers console_cohesion+ \
-        --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF) >"$log" 2>&1; then
+    say "colcon build: building the workspace's packages"
+    colcon_build() {
+        cd "$WS" && colcon build --symlink-install --event-handlers console_cohesion+ \
+            --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF
+    }
+    if ! with_heartbeat "colcon build" "$log" colcon_build; then
         fail "colcon build in $WS (per-package logs under $WS/log/latest_build/)" "$log"
     fi
     printf '%s\n' "$src_hash" >"$BUILD_STAMP"
@@ -206,7 +247,8 @@ else
     # Only this project's entries (one folder per package, ttbi_*): the folder may be shared.
     mkdir -p "$NUMBA_CACHE_DIR"
     rm -rf "$NUMBA_CACHE_DIR"/ttbi_*
-    if ! bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.warm_kernels' _ "$REPO_ROOT" >"$log" 2>&1; then
+    say "numba kernels: compiling (python -m ttbi_contact.warm_kernels)"
+    if ! with_heartbeat "numba kernels" "$log" bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.warm_kernels' _ "$REPO_ROOT"; then
         fail "compiling the numba kernels (python -m ttbi_contact.warm_kernels)" "$log"
     fi
     printf '%s\n' "$kernel_hash" >"$KERNEL_STAMP"

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Set up (idempotent), then run the test suite: scripts/test.sh [pytest args...]
 # The exit code is pytest's; "no tests collected" (pytest exit 5) counts as a failure.
+# Tiers are pytest markers (pytest.ini): physics, ros, browser, slow; e.g. the physics tier
+# without its slow tests, about a minute: scripts/test.sh -m "physics and not slow".
 set -euo pipefail
 
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$REPO_ROOT"
 
-bash "$REPO_ROOT/scripts/setup.sh"
+bash "$REPO_ROOT/scripts/setup.sh" --browser     # chromium too, for the dashboard's browser tests
 # shellcheck disable=SC1091
 source "$REPO_ROOT/scripts/env.sh"
 
