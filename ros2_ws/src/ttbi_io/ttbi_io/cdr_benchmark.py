@@ -10,6 +10,7 @@ import numpy as np
 
 from .cdr import (encode_clock, encode_imu_z, encode_interface_force, encode_point_stamped,
                   encode_wheel_rail_forces)
+from .constants import CLOCK_TYPE, IMU_TYPE, INTERFACE_FORCE_TYPE, POINT_TYPE, WHEEL_FORCES_TYPE
 
 
 def main() -> None:
@@ -37,24 +38,24 @@ def main() -> None:
     not_provided = [-1.0] + [0.0] * 8
 
     cases = [
-        ("Clock", "rosgraph_msgs/msg/Clock",
+        ("Clock", CLOCK_TYPE,
          lambda: encode_clock(12, 345_000_000), {"clock": stamp}),
-        ("Imu (z only)", "sensor_msgs/msg/Imu",
+        ("Imu (z only)", IMU_TYPE,
          lambda: encode_imu_z(12, 345_000_000, "bridge/midspan", 0.123),
          {"header": {"stamp": stamp, "frame_id": "bridge/midspan"},
           "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
           "orientation_covariance": not_provided, "angular_velocity_covariance": not_provided,
           "linear_acceleration": {"x": 0.0, "y": 0.0, "z": 0.123},
           "linear_acceleration_covariance": [0.0] * 9}),
-        ("PointStamped", "geometry_msgs/msg/PointStamped",
+        ("PointStamped", POINT_TYPE,
          lambda: encode_point_stamped(12, 345_000_000, "bridge", 12.5, 0.0, -1e-3),
          {"header": {"stamp": stamp, "frame_id": "bridge"},
           "point": {"x": 12.5, "y": 0.0, "z": -1e-3}}),
-        ("InterfaceForce (200 links)", "ttbi_interfaces/msg/InterfaceForce",
+        ("InterfaceForce (200 links)", INTERFACE_FORCE_TYPE,
          lambda: encode_interface_force(12, 345_000_000, "bridge", 1e6, links, lforces),
          {"header": {"stamp": stamp, "frame_id": "bridge"}, "total_force_n": 1e6,
           "positions_m": links.tolist(), "forces_n": lforces.tolist()}),
-        (f"WheelRailForces ({n_w} wheels)", "ttbi_interfaces/msg/WheelRailForces",
+        (f"WheelRailForces ({n_w} wheels)", WHEEL_FORCES_TYPE,
          lambda: encode_wheel_rail_forces(12, 345_000_000, "track", wheel_ids, xw, fw, counts,
                                           cpos, cfrc, touch),
          {"header": {"stamp": stamp, "frame_id": "track"},

@@ -55,7 +55,9 @@ from .constants import (CLOCK_TOPIC, CLOCK_TYPE, IMU_TYPE, POINT_TYPE, WHEEL_FOR
 
 DEFAULT_STATIONS = ("midspan", "quarter")
 DEFAULT_CARS = ("car1",)
-FLOOD_TOPIC = "/ttbi/bench/imu"
+#: The flood mode's namespace and topic (the recorder benchmark records FLOOD_NAMESPACE + "**").
+FLOOD_NAMESPACE = "/ttbi/bench/"
+FLOOD_TOPIC = FLOOD_NAMESPACE + "imu"
 
 
 def twin_topics(stations=DEFAULT_STATIONS, cars=DEFAULT_CARS) -> dict[str, str]:

@@ -39,6 +39,7 @@ from ttbi_common.machine import cpu_model
 
 from ttbi_io.bag_reader import open_bag
 from ttbi_io.cdr import decode_frame_id
+from ttbi_io.synthetic import FLOOD_NAMESPACE
 
 
 def _env(domain: int) -> dict:
@@ -112,7 +113,7 @@ def flood(rate: float, seconds: float, domain: int, work: Path, run: int = 0) ->
     load = os.getloadavg()[0]
     bag = work / f"flood_{int(rate)}_{run}"
     env = _env(domain)
-    rec = _start_recorder(bag, env, work / f"flood_{int(rate)}_{run}_recorder.log", "--topics", "/ttbi/bench/**")
+    rec = _start_recorder(bag, env, work / f"flood_{int(rate)}_{run}_recorder.log", "--topics", FLOOD_NAMESPACE + "**")
     cpu0 = _cpu_seconds(rec.pid)
     pub = subprocess.run(_module("ttbi_record.synthetic", "flood", "--rate", rate, "--count", count,
                                  "--burst", max(1, int(rate / 1000)), "--durability", "volatile",
