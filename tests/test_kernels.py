@@ -17,7 +17,11 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from workspace import child_env
+
+pytestmark = [pytest.mark.physics]
 
 STEP_OTHER_SCENARIOS = r"""
 import json
@@ -56,3 +60,36 @@ def test_no_bundled_scenario_compiles_a_kernel_after_the_warm_up():
     run_python(["-m", "ttbi_contact.warm_kernels"])
     compiled = json.loads(run_python(["-c", STEP_OTHER_SCENARIOS]).strip().splitlines()[-1])
     assert compiled == [], "kernels compiled after the warm-up (new argument types):\n" + "\n".join(compiled)
+
+
+def test_the_step_packs_cross_into_compiled_code_as_plain_tuples_and_come_back_whole():
+    """The compiled step's packs go into numba as plain tuples (ttbi_common.newmark.plain_tuples:
+    its dispatcher types NamedTuples slowly) and kernel_packs.unpack_as makes them again, nested
+    packs too, in Python and in compiled code, where the fields are read by name."""
+    import numpy as np
+    from numba import njit
+
+    from ttbi_bridge.track_bridge_model import TrackKernelInputs
+    from ttbi_common.newmark import SparseStepInputs, plain_tuples
+    from ttbi_contact.kernel_packs import pack_as_plain, unpack_as
+    from ttbi_contact.simulation import load_simulation
+
+    sim = load_simulation("sprung_mass_biggs")
+    context = sim.track_bridge.step_context(sim.solver.coarse_step_s)
+    inputs, arguments = context.kernel_inputs, context.kernel_arguments
+    assert type(arguments) is tuple and type(arguments[0]) is tuple and type(arguments[3]) is tuple
+    assert all(a is b for a, b in zip(arguments[0], plain_tuples(inputs)[0]))      # the same arrays, not copies
+    again = unpack_as(TrackKernelInputs, arguments)
+    assert type(again) is TrackKernelInputs and type(again.newmark) is SparseStepInputs
+    assert again.newmark.forward_rows is inputs.newmark.forward_rows and again.line.node_x_m is inputs.line.node_x_m
+
+    @njit
+    def last_node_and_round_trip(values):
+        pack = unpack_as(TrackKernelInputs, values)
+        return pack.line.node_x_m[-1] + pack.newmark.beta, pack_as_plain(pack)
+
+    end, back = last_node_and_round_trip(arguments)
+    assert end == inputs.line.node_x_m[-1] + inputs.newmark.beta
+    assert type(back) is tuple and type(back[0]) is tuple and len(back[0]) == len(SparseStepInputs._fields)
+    for got, want in zip(unpack_as(TrackKernelInputs, back).newmark, inputs.newmark):
+        assert np.array_equal(got, want)

@@ -29,16 +29,18 @@ import numpy as np
 def warm() -> int:
     """Run the kernels' code paths once; returns the number of steps taken."""
     from .multipoint import actual_centre_path
-    from .irregularity import RSSI
-    from .rigid_wheel_path import tabulate_centre_path
+    from .irregularity import RSSI, RailProfile
+    from .rigid_wheel_path import RigidWheelPathProfile, tabulate_centre_path
 
     steps = 0
     for compiled in (True, False):      # the in-process step (compiled_step.py), the twin's method path
         steps += _default_steps_into_the_rssi(compiled)
     rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
     actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
-    # The rigid-wheel path table of contact.search: rigid_wheel_path (its run uses the kernels above).
+    # The rigid-wheel path table of contact.search: rigid_wheel_path (its run uses the kernels above),
+    # and that profile's heights (its tables come as a plain tuple, RailProfile's as ProfileTables).
     tabulate_centre_path(rssi, 0.45, 0.06, 1e-4, 1e-3)
+    RigidWheelPathProfile(RailProfile([rssi]), 0.45, 0.06, 1e-4, 1e-3).height_m(np.array([-0.01, 0.0]))
     return steps
 
 
