@@ -188,21 +188,36 @@ def comparison_report(a: dict, b: dict, labels) -> str:
     return "\n".join(lines)
 
 
-def csv_rows(bag: Bag, topic: str, decoders: Decoders):
-    """(header, rows) of a topic flattened: log_time_ns, publish_time_ns, then the fields."""
-    dec = decoders.for_topic(topic)
-    rows, columns = [], {}
-    for index, m in enumerate(bag.messages([topic])):
+def csv_tables(bag: Bag, topics, decoders: Decoders) -> dict:
+    """{topic: (header, rows)} of topics flattened: log_time_ns, publish_time_ns, then the fields;
+    all topics in one read of the bag. Raises the error of the first topic (in the order given)
+    that has no schema or a message that does not decode."""
+    topics = list(topics)
+    decs, failed = {}, {}
+    for topic in topics:
         try:
-            flat = flatten(dec(m.data))
+            decs[topic] = decoders.for_topic(topic)
+        except DecodeError as exc:
+            failed[topic] = exc
+    rows = {t: [] for t in topics}
+    columns = {t: {} for t in topics}
+    for m in (bag.messages(topics) if topics else ()):
+        topic = m.topic
+        if topic in failed:
+            continue
+        try:
+            flat = flatten(decs[topic](m.data))
         except Exception as exc:  # noqa: BLE001 - whatever the bytes make the decoder raise
-            raise malformed(topic, bag.topics[topic].type, index, m.log_time, exc) from None
+            failed[topic] = malformed(topic, bag.topics[topic].type, len(rows[topic]), m.log_time, exc)
+            continue
         for key in flat:
-            columns.setdefault(key, None)
-        rows.append((m.log_time, m.publish_time, flat))
-    header = ["log_time_ns", "publish_time_ns", *columns]
-    out = [[lt, pt, *(flat.get(c, "") for c in columns)] for lt, pt, flat in rows]
-    return header, out
+            columns[topic].setdefault(key, None)
+        rows[topic].append((m.log_time, m.publish_time, flat))
+    for topic in topics:
+        if topic in failed:
+            raise failed[topic]
+    return {t: (["log_time_ns", "publish_time_ns", *columns[t]],
+                [[lt, pt, *(flat.get(c, "") for c in columns[t])] for lt, pt, flat in rows[t]]) for t in topics}
 
 
 def _write_csv(path: Path, header, rows) -> None:
@@ -337,7 +352,7 @@ def main(argv=None) -> int:
 def _plan_csv(folder: Path, bag: Bag, topics) -> list:
     """(path, writer) of folder/<topic>.csv for each topic (decoded now, written later)."""
     decoders = Decoders(bag)
-    tables = {t: csv_rows(bag, t, decoders) for t in topics}
+    tables = csv_tables(bag, topics, decoders)
     return [(folder / f"{file_stem(t)}.csv", lambda p, t=t: _write_csv(p, *tables[t])) for t in topics]
 
 

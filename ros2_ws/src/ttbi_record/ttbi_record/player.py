@@ -105,10 +105,11 @@ def plan_playback(bag, topics=None, exclude=(), clock: str = "auto", clock_hz: f
     if bag.start_ns is None or not any(bag.topics[t].count for t in chosen):
         raise PlaybackError(f"nothing to play: {bag.path} holds no messages on "
                             f"{', '.join(chosen)}")
-    check_decodable(bag, chosen)
+    messages = list(bag.messages(list(chosen)))     # one read of the bag for the checks and the plan
+    check_decodable(bag, chosen, messages)
     if start_offset_s < 0:
         raise PlaybackError(f"--start-offset must be >= 0, got {start_offset_s}")
-    timed = message_times(bag, chosen, timing, notes)
+    timed = message_times(bag, chosen, timing, notes, messages)
     first, last = timed[0][0], max(t for t, _, _ in timed)
     start = first + int(round(start_offset_s * 1e9))
     if start > last:
@@ -143,14 +144,15 @@ def _starts_with_stamp(type_name: str) -> bool:
     return first in ("std_msgs/Header", "builtin_interfaces/Time")
 
 
-def message_times(bag, chosen: dict, timing: str, notes: list) -> list:
+def message_times(bag, chosen: dict, timing: str, notes: list, messages: list | None = None) -> list:
     """[(t_ns, topic, bytes)] of the chosen topics, sorted by t (stable: log order for equal
     times): t = log time (``timing`` 'log') or simulation time (``sim``: the message's stamp; an
     unstamped message takes the stamp of the stamped message before it in log order, or of the
     first one)."""
     if timing not in ("sim", "log"):
         raise PlaybackError(f"--timing must be sim or log, got {timing!r}")
-    messages = list(bag.messages(list(chosen)))
+    if messages is None:
+        messages = list(bag.messages(list(chosen)))
     stamped = {name: _starts_with_stamp(t) for name, t in chosen.items()} if timing == "sim" else {}
     if timing == "log" or not any(stamped.values()):
         if timing == "sim":
@@ -166,7 +168,7 @@ def message_times(bag, chosen: dict, timing: str, notes: list) -> list:
     return timed
 
 
-def check_decodable(bag, chosen: dict) -> None:
+def check_decodable(bag, chosen: dict, messages=None) -> None:
     """Raise PlaybackError naming the topic, index (0 = first on its topic) and log time of the
     first message that does not deserialize as its topic's type, so that the replay never
     publishes bytes that a subscriber cannot read. Messages of the common fixed layouts are
@@ -176,7 +178,7 @@ def check_decodable(bag, chosen: dict) -> None:
 
     classes = {name: message_class(type_name) for name, type_name in chosen.items()}
     index = dict.fromkeys(chosen, 0)
-    for m in bag.messages(list(chosen)):
+    for m in (bag.messages(list(chosen)) if messages is None else messages):
         try:
             if not fixed_layout_ok(chosen[m.topic], m.data):
                 deserialize_message(m.data, classes[m.topic])
