@@ -12,39 +12,30 @@ import numpy as np
 import pytest
 
 from ttbi_common.scenario import load_scenario_file
-from ttbi_contact.simulation import build_simulation, fine_coarse_steps, load_simulation, resolve_scenario
+from ttbi_contact.simulation import build_simulation, resolve_scenario
+from ttbi_contact.step_paths import STEP_COMPILED, STEP_METHODS, CompiledPath, MethodPath
 
 pytestmark = [pytest.mark.physics]
 
 
 def _march_both(scenario, n_coarse_max, contact=None):
-    """Yield (step, dt, compiled sim, method sim, compiled result, method result) per step;
+    """Yield (step, dt, compiled sim, method sim, compiled result, method result) per step of
+    the first ``n_coarse_max`` coarse steps of the run's schedule, each solver stepping itself;
     ``contact``: keys set in the scenario's contact section (the ablation's options)."""
-    sims = []
-    for compiled in (True, False):
-        if contact is None:
-            sim = load_simulation(scenario)
-        else:
-            data = load_scenario_file(resolve_scenario(scenario))
-            data.setdefault("contact", {}).update(contact)
-            sim = build_simulation(data)
-        sim.stm.use_compiled_step = compiled
-        sim.stm.static_start()
-        sims.append(sim)
-    coarse = sims[0].solver.coarse_step_s
-    n_fine = int(round(coarse / sims[0].solver.fine_step_s))
-    n_coarse = min(int(round(sims[0].run.duration_s / coarse)), n_coarse_max)
-    fine = fine_coarse_steps(sims[0], n_coarse)
-    step = 0
-    for c in range(n_coarse):
-        sub = n_fine if fine[c] else 1
-        dt = coarse / sub
-        for s in range(sub):
-            step += 1
-            t = c * coarse + (s + 1) * dt
-            a = sims[0].stm.step(step, t, dt)
-            b = sims[1].stm.step(step, t, dt)
-            yield step, dt, sims[0], sims[1], a, b
+    data = load_scenario_file(resolve_scenario(scenario))
+    if contact is not None:
+        data.setdefault("contact", {}).update(contact)
+    sims = [build_simulation(data, path) for path in (STEP_COMPILED, STEP_METHODS)]
+    a, b = (sim.stm for sim in sims)
+    assert isinstance(a.path, CompiledPath) and type(b.path) is MethodPath
+    a.static_start()
+    b.static_start()
+    coarse_steps = 0
+    while a.status == "running" and coarse_steps < n_coarse_max:
+        results = a.step(), b.step()
+        assert (b.n_steps, b.t, b.dt) == (a.n_steps, a.t, a.dt)
+        yield a.n_steps, a.dt, sims[0], sims[1], *results
+        coarse_steps += a.at_checkpoint
 
 
 def _relative(a, b):
@@ -52,9 +43,8 @@ def _relative(a, b):
 
 
 def test_the_default_scenario_takes_the_compiled_path_and_a_proxy_does_not():
-    sim = load_simulation(None)
-    dt = sim.solver.coarse_step_s
-    assert sim.stm._compiled_inputs(dt) is not None
+    sim = build_simulation(load_scenario_file(resolve_scenario(None)))
+    assert isinstance(sim.stm.path, CompiledPath)
 
     class MethodsOnly:
         """A subsystem seen only through its STM methods, as a ROS 2 proxy is."""
@@ -63,12 +53,14 @@ def test_the_default_scenario_takes_the_compiled_path_and_a_proxy_does_not():
             self._model = model
 
         def __getattr__(self, name):
-            if name in ("compiled_step_inputs", "committed_state", "set_committed_state"):
+            if name in ("step_context", "compiled_step_inputs", "committed_state", "set_committed_state"):
                 raise AttributeError(name)
             return getattr(self._model, name)
 
-    sim.stm.track = MethodsOnly(sim.track_bridge)
-    assert sim.stm._compiled_inputs(dt) is None
+    stm = sim.marching(track_bridge=MethodsOnly(sim.track_bridge))
+    assert type(stm.path) is MethodPath
+    with pytest.raises(TypeError, match="the compiled step needs two models of this process"):
+        sim.marching(STEP_COMPILED, track_bridge=MethodsOnly(sim.track_bridge))
 
 
 def test_compiled_step_equals_the_method_step_through_the_rssi():

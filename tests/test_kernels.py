@@ -26,6 +26,7 @@ pytestmark = [pytest.mark.physics]
 STEP_OTHER_SCENARIOS = r"""
 import json
 import numba.core.event as numba_event
+from ttbi_contact.schedule import fixed_steps
 from ttbi_contact.simulation import bundled_scenarios, default_scenario_path, load_simulation
 
 compiled = []
@@ -34,12 +35,10 @@ with numba_event.install_recorder("numba:compile") as recorder:
         if path == default_scenario_path():
             continue
         sim = load_simulation(str(path))
-        sim.stm.static_start()
-        t = 0.0
-        for step, dt in enumerate([sim.solver.coarse_step_s] * 3 + [sim.solver.fine_step_s] * 3, start=1):
-            t += dt
-            sim.stm.step(step, t, dt)
-        sim.track_bridge.sensor_readings(t)
+        stm = sim.marching(schedule=fixed_steps([sim.solver.coarse_step_s] * 3 + [sim.solver.fine_step_s] * 3))
+        error = stm.run()
+        assert error is None, f"{path.stem}: {error}"
+        sim.track_bridge.sensor_readings(stm.t)
         for _, event in recorder.buffer:          # (time stamp, event) pairs
             if event.is_start and event.data["dispatcher"].py_func.__module__.startswith("ttbi_"):
                 kernel = event.data["dispatcher"].py_func

@@ -23,9 +23,10 @@ def sim_in_motion():
     stm = sim.stm
     stm.static_start()
     dt = sim.solver.coarse_step_s
-    for n in range(1, 21):
-        stm.step(n, n * dt, dt)
-    return sim, 21, 21 * dt, dt
+    for _ in range(20):
+        stm.step()
+    assert stm.n_steps == 20 and stm.dt == dt
+    return sim, 21, stm.t + dt, dt
 
 
 def test_rail_response_of_other_forces_at_other_points_equals_a_full_step(sim_in_motion):

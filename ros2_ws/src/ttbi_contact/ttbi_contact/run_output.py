@@ -38,6 +38,7 @@ from ttbi_io.sample_messages import (bridge_sample_messages, clock_message, vehi
                                      wheel_force_message)
 
 from .force_filter import max_lowpass_force_N
+from .subsystems import RemoteTrackBridge, RemoteVehicle
 
 def _stack(rows: list, width: int) -> np.ndarray:
     """Rows of equal length as a 2-D array (also when there are no rows or no columns)."""
@@ -45,7 +46,8 @@ def _stack(rows: list, width: int) -> np.ndarray:
 
 
 class RunRecorder:
-    """Collects the histories of one run and writes them to a bag as they come."""
+    """Collects the histories of one run and writes them to a bag as they come (a listener of
+    StaggeredTimeMarching.run: ``on_step``, ``on_sample``)."""
 
     def __init__(self, sim, output_dir: Path | None, compression: str | None = "zstd", write_bag: bool = True):
         self.sim = sim
@@ -59,6 +61,8 @@ class RunRecorder:
         self.point_wheel, self.point_force = [], []      # per step: each contact point's wheel and force
         self.interface_local_max = None                  # per ballast-deck connection: largest force so far
         self._deferred = []
+        # Subsystems behind services hand their readings over later (subsystems.RemoteTrackBridge)
+        self._remote = isinstance(tb, RemoteTrackBridge) and isinstance(sim.vehicle, RemoteVehicle)
         self.bag = None
         if output_dir is not None and write_bag:
             # crash_safe: every full chunk goes out with a summary and footer, so a killed run's
@@ -78,13 +82,13 @@ class RunRecorder:
         self.log_t0_ns = time.time_ns()
 
     # ------------------------------------------------------------------ recording
-    def record_sample(self, t: float) -> None:
+    def on_sample(self, t: float) -> None:
         """Sensor readings of the committed state at a sample instant t (s).
 
         Subsystems behind ROS 2 services hand their readings over with a later exchange
         (ttbi_twin.ros_proxies.SampleLater); without a bag to write they are collected at the end."""
         tb, vehicle = self.sim.track_bridge, self.sim.vehicle
-        if hasattr(tb, "sensor_readings_later"):
+        if self._remote:
             # Both requests first: the first result() flushes both proxies' commits.
             readings, body_later = tb.sensor_readings_later(t), vehicle.body_accelerations_later(t)
             if self.bag is None:
@@ -122,7 +126,7 @@ class RunRecorder:
             self._append_sample(t, readings.result(), body.result())
         self._deferred = []
 
-    def record_step(self, t: float, dt: float, state, iterations: int) -> None:
+    def on_step(self, t: float, dt: float, state, iterations: int) -> None:
         """Wheel-rail contact state of a committed solver step.
 
         Only what the step produced is kept here; the wheel positions and contact-point counts

@@ -3,9 +3,9 @@
     python -m ttbi_contact.runner [SCENARIO] --output DIR [--overwrite] [--quiet]
 
 SCENARIO is a YAML file or the name of a bundled scenario (default: the paper's base model).
-Adaptive stepping (paper 3.1): the run advances in coarse steps; a coarse interval during
-which any wheel is inside an RSSI's fine window is split into fine steps. Sensor sample
-instants fall on coarse-step boundaries.
+The STM solver (stm.StaggeredTimeMarching) walks the run's step schedule (schedule.py: coarse
+steps, split into fine steps while a wheel is near an RSSI; sensor samples on coarse-step
+boundaries); this module records it and writes the outputs.
 
 Progress goes to stderr about once a second. Ctrl-C (SIGINT) or SIGTERM stop the run after
 the current step: the bag is finalised and summary.json says ``"complete": false``.
@@ -25,12 +25,8 @@ from ttbi_common.output_lock import LOCK_NAME, OutputLockedError, acquire_output
 from ttbi_common.scenario import ScenarioError
 
 from .run_output import RunRecorder, write_histories, write_summary
-from .simulation import Simulation, bundled_scenarios, fine_coarse_steps, load_simulation
-from .stm import ConvergenceError
-
-
-class RunInterrupted(Exception):
-    """SIGINT or SIGTERM arrived; the run stops after the current step."""
+from .simulation import Simulation, bundled_scenarios, load_simulation
+from .stm import StaggeredTimeMarching
 
 
 @dataclass
@@ -46,65 +42,41 @@ def _progress_line(t: float, t_end: float, steps: int, iterations: int, wall: fl
             f"mean iterations {mean_it:4.2f}  wall {wall:6.1f} s")
 
 
+class _ProgressLines:
+    """The progress hook of StaggeredTimeMarching.run: a line on stderr about once a second."""
+
+    def __init__(self, wall0: float):
+        self.wall0 = wall0
+        self.last_report = wall0
+
+    def __call__(self, stm: StaggeredTimeMarching) -> None:
+        now = time.perf_counter()
+        if now - self.last_report >= 1.0:
+            print(_progress_line(stm.t, stm.schedule.end_t_s, stm.n_steps, stm.n_iterations, now - self.wall0),
+                  file=sys.stderr, flush=True)
+            self.last_report = now
+
+
 def run_simulation(sim: Simulation, output_dir: Path | None = None, *, progress: bool = False,
                    stop_requested=lambda: False, compression: str | None = "zstd", write_bag: bool = True,
                    listeners=()) -> RunResult:
-    """Static start, then the adaptive time loop; record everything; return the histories.
+    """The whole run (StaggeredTimeMarching.run: static start, then every scheduled step),
+    recorded (run_output.RunRecorder); returns the summary and the histories.
 
     ``stop_requested`` is polled after every coarse step (for Ctrl-C and for the twin).
     ``listeners`` get ``on_step(t, dt, state, iterations)`` after every committed step and
-    ``on_sample(t)`` after every sensor sample (the twin's coordinator publishes from them).
+    ``on_sample(t)`` after every sensor sample, after the recorder (the twin's coordinator
+    publishes from them).
     """
     wall0 = time.perf_counter()
     recorder = RunRecorder(sim, output_dir, compression, write_bag)
-    complete = False
-    error = None
     try:
-        sim.stm.static_start()
-        recorder.record_sample(0.0)
-        for listener in listeners:
-            listener.on_sample(0.0)
-        coarse = sim.solver.coarse_step_s
-        n_fine = int(round(coarse / sim.solver.fine_step_s))
-        n_coarse = int(round(sim.run.duration_s / coarse + 0.5 - 1e-9))   # ceil, robust to rounding
-        per_sample = int(round(sim.sample_period_s / coarse))
-        fine = fine_coarse_steps(sim, n_coarse)
-        step = 0
-        total_iterations = 0
-        last_report = wall0
-        for c in range(n_coarse):
-            t0 = c * coarse
-            sub = n_fine if fine[c] else 1
-            dt = coarse / sub
-            for s in range(sub):
-                step += 1
-                t = t0 + (s + 1) * dt
-                state, iterations = sim.stm.step(step, t, dt)
-                total_iterations += iterations
-                recorder.record_step(t, dt, state, iterations)
-                for listener in listeners:
-                    listener.on_step(t, dt, state, iterations)
-            if (c + 1) % per_sample == 0:
-                recorder.record_sample((c + 1) * coarse)
-                for listener in listeners:
-                    listener.on_sample((c + 1) * coarse)
-            now = time.perf_counter()
-            if progress and now - last_report >= 1.0:
-                print(_progress_line((c + 1) * coarse, n_coarse * coarse, step, total_iterations, now - wall0),
-                      file=sys.stderr, flush=True)
-                last_report = now
-            if stop_requested():
-                raise RunInterrupted()
-        complete = True
-    except RunInterrupted:
-        error = "interrupted before the end of the run"
-    except ConvergenceError as exc:
-        error = str(exc)
+        error = sim.stm.run([recorder, *listeners], stop_requested, _ProgressLines(wall0) if progress else None)
     finally:
         recorder.close()
     recorder.collect_deferred()      # readings still on their way from remote subsystems (the twin)
     wall = time.perf_counter() - wall0
-    summary = recorder.summary(complete, wall, error)
+    summary = recorder.summary(error is None, wall, error)
     histories = recorder.arrays()
     if output_dir is not None:
         write_histories(output_dir, histories)

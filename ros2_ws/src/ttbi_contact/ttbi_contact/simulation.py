@@ -24,6 +24,7 @@ from ttbi_vehicle.vehicle_scenario import parse_vehicle
 from .contact_model import WheelRailContact, build_contact, parse_contact
 from .irregularity import rail_profile_from_scenario
 from .scenario_bounds import check_model_size, check_run_size, check_text_fields, check_zone_size
+from .schedule import StepSchedule, step_schedule
 from .step_adequacy import check_contact_steps
 from .stm import SolverParameters, StaggeredTimeMarching, parse_solver
 
@@ -81,12 +82,25 @@ class Simulation:
     def sample_period_s(self) -> float:
         return 1.0 / self.track_bridge.sensors.sample_rate_Hz
 
+    def marching(self, step_path: str | None = None, schedule: StepSchedule | None = None,
+                 vehicle=None, track_bridge=None) -> StaggeredTimeMarching:
+        """A new STM solver of this run: on other subsystems (the twin's service proxies; default
+        this simulation's), with a step path given explicitly (step_paths.STEP_*; default: the one
+        the subsystems' Protocols allow, step_paths.choose_step_path) and another schedule (kernel
+        warm-ups; default the run's). Nothing is replaced here: the caller keeps what it needs."""
+        return StaggeredTimeMarching(self.vehicle if vehicle is None else vehicle,
+                                     self.track_bridge if track_bridge is None else track_bridge,
+                                     self.contact, self.profile, self.solver,
+                                     self.stm.schedule if schedule is None else schedule, step_path)
 
-def build_simulation(scenario: dict) -> Simulation:
-    """Validate every section, cross-check them, and build the models (no time stepping)."""
+
+def build_simulation(scenario: dict, step_path: str | None = None) -> Simulation:
+    """Validate every section, cross-check them, and build the models and the STM solver with
+    its step schedule (no time stepping). ``step_path``: as for :meth:`Simulation.marching`."""
     vehicle_p, track_p, bridge_p, sensors_p, solver, run, profile, vehicle, contact = _checked_parts(scenario)
     track_bridge = TrackBridgeModel(track_p, bridge_p, sensors_p, solver.newmark_beta, solver.newmark_gamma)
-    stm = StaggeredTimeMarching(vehicle, track_bridge, contact, profile, solver)
+    schedule = step_schedule(vehicle, contact, solver, run.duration_s, 1.0 / sensors_p.sample_rate_Hz)
+    stm = StaggeredTimeMarching(vehicle, track_bridge, contact, profile, solver, schedule, step_path)
     return Simulation(scenario, vehicle, track_bridge, contact, profile, solver, run, stm)
 
 
@@ -172,25 +186,7 @@ def _checked_parts(scenario: dict) -> tuple:
             contact)
 
 
-def load_simulation(name_or_path: str | None) -> Simulation:
-    """Read, validate and build a scenario given by path or bundled name."""
-    return build_simulation(load_scenario_file(resolve_scenario(name_or_path)))
-
-
-def fine_coarse_steps(sim: Simulation, n_coarse: int) -> np.ndarray:
-    """For each coarse step c (t from c dt_c to (c + 1) dt_c), whether any wheel is inside an
-    RSSI's fine-step window during it, so that it is split into fine steps (paper 3.1).
-
-    All wheels move at the vehicle's speed, so their positions at the coarse-step boundaries
-    are x_w(0) + v t; the whole schedule is one array operation before the run.
-    """
-    rssi = sim.contact.rssi_extents
-    if rssi.size == 0 or n_coarse <= 0:
-        return np.zeros(max(n_coarse, 0), dtype=bool)
-    boundaries_s = sim.solver.coarse_step_s * np.arange(n_coarse + 1)
-    x = sim.vehicle.wheel_positions_m(0.0)[None, :] + sim.vehicle.speed_mps * boundaries_s[:, None]
-    lo = rssi[:, 0] - sim.solver.fine_window_before_m - sim.contact.wide_half_width_m
-    hi = rssi[:, 1] + sim.solver.fine_window_after_m
-    # Wheel positions grow with t: a wheel is in a window during [t0, t1] if x(t1) >= lo and x(t0) <= hi.
-    start, end = x[:-1, :, None], x[1:, :, None]
-    return np.any((end >= lo) & (start <= hi), axis=(1, 2))
+def load_simulation(name_or_path: str | None, step_path: str | None = None) -> Simulation:
+    """Read, validate and build a scenario given by path or bundled name (``step_path``: as for
+    :meth:`Simulation.marching`)."""
+    return build_simulation(load_scenario_file(resolve_scenario(name_or_path)), step_path)

@@ -24,10 +24,18 @@ stiffness for this dt (fixed properties of the structures; ``wheel_flexibility_m
 would return, to round-off (tests/test_stm_condensation.py), at the cost of a few
 small matrix products instead of two solves and one exchange with each node per iteration.
 
-The subsystems are reached only through the methods below (``VehicleSubsystem`` and
-``TrackBridgeSubsystem``): an object in this process or a proxy for a ROS 2 node. When both
-are this process's models, which also offer ``compiled_step_inputs``, the same step runs as one
-compiled call of the same kernels (compiled_step.py; ``use_compiled_step = False`` turns it off).
+The subsystems are reached only through the Protocols of subsystems.py: an object in this
+process or a proxy for a ROS 2 node. How a step is taken (step_paths.py: one compiled call when
+both are this process's models, through their methods otherwise, the two tentative steps
+overlapped for subsystems behind services, no iteration for prescribed forces) is chosen once,
+when the solver is built.
+
+The solver is used in the manner of scipy.integrate's OdeSolver: it owns the time ``t`` (s),
+the run's step schedule (schedule.py), its ``status`` (RUNNING, FINISHED, FAILED) and its
+counters (``n_steps``, ``n_iterations``); :meth:`StaggeredTimeMarching.static_start` puts it at
+the start, :meth:`~StaggeredTimeMarching.step` takes the next scheduled step (no clock
+arguments), and :meth:`~StaggeredTimeMarching.run` is the one time loop of the in-process
+runner, the twin's coordinator, the tests and the benchmarks.
 
 The iteration solves F = H(F) on the wheel forces (H: the contact model's forces for the
 subsystems' responses to F) by Newton's method on the condensed responses. A unit force on
@@ -47,45 +55,36 @@ per step reach the tolerance (the per-wheel secant update used before needed thr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Callable, Iterable, Protocol
 
 import numpy as np
 
-from ttbi_common.newmark import newmark_parameters, plain_tuples
+from ttbi_common.newmark import newmark_parameters
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
-from .compiled_step import NOT_RAIL_DOFS, compiled_step
 from .contact_model import ContactState, WheelRailContact
 from .hertz import LAW_HERTZ
-from .kernel_packs import ContactInputs, ContactPoints, IterationControls, Predictions, ProfileTables, StepResult, unpack_as
-from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
+from .kernel_packs import ContactPoints, IterationControls
+from .schedule import StepSchedule
+from .step_paths import NOT_RAIL_DOFS, OUTSIDE_INTERFACE, PrescribedPath, choose_step_path
+from .subsystems import (CompiledTrackBridge, CompiledVehicle, RemoteTrackBridge, RemoteVehicle,  # noqa: F401
+                         TrackBridgeSubsystem, VehicleSubsystem)
 
 NEWTON_SWEEPS = 3       # Newton steps on the condensed model per evaluation (contact_model.newton_forces)
 
-
-class VehicleSubsystem(Protocol):
-    n_wheels: int
-    wheel_ids: list
-
-    def wheel_positions_m(self, t: float) -> np.ndarray: ...
-    speed_mps: float
-
-    def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray: ...
-    def set_static_state(self, wheel_disp_m, wheel_disp_next_m=None, delta_t=None) -> np.ndarray: ...
-    def predict(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> np.ndarray: ...
-    def wheel_flexibility_m_per_N(self, dt: float) -> np.ndarray: ...
-    def commit(self, step: int, dt: float, wheel_forces_N: np.ndarray) -> None: ...
+RUNNING = "running"
+FINISHED = "finished"
+FAILED = "failed"
+INTERRUPTED = "interrupted before the end of the run"     # what run() returns when asked to stop
 
 
-class TrackBridgeSubsystem(Protocol):
-    def static_response(self, positions_m, forces_down_N, sample_positions_m) -> np.ndarray: ...
-    def set_static_state(self, positions_m, forces_down_N, positions_next_m=None, forces_next_down_N=None,
-                         delta_t=None) -> None: ...
-    def rail_interface(self, sample_positions_m, force_positions_m): ...
-    def predict(self, step: int, dt: float, interface_dofs, interface_loads_N) -> np.ndarray: ...
-    def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray: ...
-    def commit(self, step: int, dt: float, interface_dofs, interface_loads_N) -> None: ...
+class RunListener(Protocol):
+    """What StaggeredTimeMarching.run tells: every committed step and every sensor sample instant."""
+
+    def on_step(self, t: float, dt: float, state: ContactState, iterations: int) -> None: ...
+    def on_sample(self, t: float) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -133,10 +132,16 @@ class ConvergenceError(RuntimeError):
 
 
 class StaggeredTimeMarching:
-    """The STM driver: static start, then one converged step at a time."""
+    """The STM solver: static start, then one converged step at a time along its schedule.
+
+    ``schedule`` (schedule.StepSchedule) holds every step of the run; ``path`` names the step
+    path (step_paths.STEP_*), or None for the one the subsystems' Protocols allow
+    (step_paths.choose_step_path); it is fixed for the solver's life.
+    """
 
     def __init__(self, vehicle: VehicleSubsystem, track_bridge: TrackBridgeSubsystem,
-                 contact: WheelRailContact, rail_profile, solver: SolverParameters):
+                 contact: WheelRailContact, rail_profile, solver: SolverParameters, schedule: StepSchedule,
+                 path: str | None = None):
         self.vehicle = vehicle
         self.track = track_bridge
         self.contact = contact
@@ -144,26 +149,37 @@ class StaggeredTimeMarching:
         # single-point contact (contact_model.WheelRailContact.input_profile).
         self.profile = contact.input_profile(rail_profile)
         self.solver = solver
-        self.static_loads_N = None
+        self.schedule = schedule
+        self.path = choose_step_path(vehicle, track_bridge, contact, self.profile, path)
+        self.static_loads_N: np.ndarray | None = None
         self.force_scale_N = 1.0
         self.state: ContactState | None = None
-        # The whole step as one compiled call when both subsystems are this process's models
-        # (compiled_step.py; False: always through the subsystems' methods, as for ROS proxies).
-        self.use_compiled_step = True
-        self._contact_arguments = None   # kernel_packs.ContactInputs of the compiled step (plain), made on first use
-        self._controls = None            # kernel_packs.IterationControls of the last step
+        self._history: tuple | None = None     # (dt, wheel forces) of the step before: the force predictor
+        self._controls: IterationControls | None = None   # of the last step
+        self.t = schedule.start_t_s            # s: the time of the last state (static or committed)
+        self.dt: float | None = None           # s: the size of the last step
+        self.n_steps = 0                       # committed steps since the static start
+        self.n_iterations = 0                  # contact evaluations of those steps
+        self.status = RUNNING
+        self.sample_t_s: float | None = None   # the sensor sample instant the last step ended at
+        self.at_checkpoint = False             # the last step ended a coarse step
+        self._next = 0                         # index of the next step in the schedule
+        self._times: list = []
 
     # ------------------------------------------------------------------ static start
-    def static_start(self, t0: float = 0.0) -> ContactState:
-        """Coupled static equilibrium at t = t0 (default 0; docs/design.md, "Static start").
+    def static_start(self, t0: float | None = None) -> ContactState:
+        """Coupled static equilibrium at t = t0 (default: the schedule's start, 0; docs/design.md,
+        "Static start"), and the solver at the start of its schedule.
 
-        ``solver.initial_state: moving`` (default): the static problem is solved at t = 0 and
+        ``solver.initial_state: moving`` (default): the static problem is solved at t0 and
         again a short moment delta_t later (wheels 1 mm further on); both subsystems start from
         the first state with the velocities that lead to the second, as if they had been
         following the train slowly, which removes the start-up transient of a sudden release
         over discrete sleepers. ``rest``: zero velocities (a load entering a bridge at rest,
-        as the closed-form benchmarks assume).
+        as the closed-form benchmarks assume). A static state at another time than the
+        schedule's start (tests of the static problem) has no step to take after it.
         """
+        t0 = self.schedule.start_t_s if t0 is None else float(t0)
         moving = self.solver.initial_state == "moving" and self.vehicle.speed_mps > 0
         delta_t = 1.0e-3 / self.vehicle.speed_mps if moving else None
         state, y_w, loads = self._static_equilibrium(t0)
@@ -179,7 +195,19 @@ class StaggeredTimeMarching:
         self.force_scale_N = float(max(np.max(np.abs(loads)), 1.0)) if loads.size else 1.0
         self.state = state
         self._history = None
+        self._start_clock(t0)
         return state
+
+    def _start_clock(self, t0: float) -> None:
+        """t = t0, no step taken; the schedule's steps ahead (none from another start time)."""
+        schedule = self.schedule
+        self.t, self.dt, self.n_steps, self.n_iterations = t0, None, 0, 0
+        self.sample_t_s, self.at_checkpoint = None, False
+        self._next = 0 if t0 == schedule.start_t_s else schedule.n_steps
+        # Python floats, read once per step
+        self._times = list(zip(schedule.t_s.tolist(), schedule.dt_s.tolist(), schedule.checkpoint.tolist(),
+                               schedule.sample_t_s.tolist()))
+        self.status = RUNNING if self._next < schedule.n_steps else FINISHED
 
     def _static_equilibrium(self, t: float, max_iterations: int = 50):
         """Static contact state, wheel displacements and wheel loads with the train at time t.
@@ -207,21 +235,6 @@ class StaggeredTimeMarching:
                 return state, y_w, loads
         raise ConvergenceError(f"static start at t = {t} s: wheel loads did not converge")
 
-    def _predictions(self, step, dt, forces, interface_dofs, interface_loads):
-        """Both subsystems' tentative steps under the predicted forces (module doc, step 2).
-
-        They depend only on those forces, so subsystems behind services (ROS proxies with
-        ``predict_async``) are asked at the same time and answer in parallel.
-        """
-        start_vehicle = getattr(self.vehicle, "predict_async", None)
-        start_track = getattr(self.track, "predict_async", None)
-        if start_vehicle is not None and start_track is not None:
-            pending_vehicle = start_vehicle(step, dt, forces)
-            pending_track = start_track(step, dt, interface_dofs, interface_loads)
-            return pending_vehicle.result(), pending_track.result()
-        return (self.vehicle.predict(step, dt, forces),
-                self.track.predict(step, dt, interface_dofs, interface_loads))
-
     def _predicted_forces(self, dt: float) -> np.ndarray:
         """Start of the iteration: linear extrapolation of the last two steps' forces when
         they had the same step size, else the last step's forces (docs/design.md, step 1)."""
@@ -231,56 +244,38 @@ class StaggeredTimeMarching:
         f_pred = 2.0 * f_n - self._history[1]
         return np.maximum(f_pred, 0.0) if self.contact.law == LAW_HERTZ else f_pred
 
-    def _compiled_inputs(self, dt: float):
-        """(vehicle, track, contact) inputs of the compiled step for step size dt: the subsystems'
-        step-size contexts (ttbi_vehicle.vehicle_model.VehicleStepContext,
-        ttbi_bridge.track_bridge_model.TrackStepContext) and kernel_packs.ContactInputs as plain
-        tuples; None when a subsystem is not a model of this process (a ROS 2 proxy), the vehicle
-        has no DOFs or ``use_compiled_step`` is off."""
-        local = hasattr(self.vehicle, "compiled_step_inputs") and hasattr(self.track, "compiled_step_inputs")
-        if not (self.use_compiled_step and local):
-            return None
-        vehicle = self.vehicle.step_context(dt)
-        if vehicle.kernel_inputs is None:
-            return None
-        if self._contact_arguments is None:
-            # The vehicle's kinematics, zone rules, rail profile and contact law (fixed for a run).
-            c = self.contact
-            self._contact_arguments = plain_tuples(ContactInputs(
-                self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
-                ProfileTables(*self.profile.kernel_tables()), c.kernel_law))
-        return vehicle, self.track.step_context(dt), self._contact_arguments
-
-    def _method_step(self, step, dt, zones, irregularity, forces, points, controls):
-        """The step through the subsystems' methods (module doc): tentative steps under the
-        predicted forces, the compiled iteration on their affine responses, then both commits.
-        Returns the iteration's kernel_packs.IterationResult."""
-        load = forces[points.wheel] * points.share
-        rail = self.track.rail_interface(zones.samples, points.x_m)
-        b_pred = rail.load_vector(points.x_m, load)
-        y_pred, q_pred = self._predictions(step, dt, forces, rail.dofs, b_pred)
-        D = self.vehicle.wheel_flexibility_m_per_N(dt)
-        G = self.track.interface_flexibility(dt, rail.dofs)
-        result = iterate_step(zones.tables, irregularity, rail.tables,
-                              Predictions(y_pred, forces.copy(), D, q_pred, b_pred, G), self.contact.kernel_law,
-                              points, controls)
-        if result.iterations > 0:
-            # Step 3: both subsystems complete the step under the converged forces.
-            self.vehicle.commit(step, dt, result.forces_N)
-            self.track.commit(step, dt, rail.dofs, result.interface_loads_N)
-        return result
-
     # ------------------------------------------------------------------ one step
-    def step(self, step: int, t_next: float, dt: float):
-        """Converged step to t_next = t_n + dt; returns (ContactState, iterations)."""
-        if self.contact.kind == "prescribed":
-            x_w = self.vehicle.wheel_positions_m(t_next)
-            state = self.contact.evaluate(self.contact.zones(x_w), None, None)
-            rail = self.track.rail_interface(np.zeros(0), state.point_x_m)
-            self.track.commit(step, dt, rail.dofs, rail.load_vector(state.point_x_m, state.point_force_N))
-            self.vehicle.commit(step, dt, state.wheel_force_N)
-            self.state = state
-            return state, 1
+    def step(self) -> tuple:
+        """The next step of the schedule, converged and committed: (ContactState, iterations).
+
+        Advances ``t`` to the step's end; ``status`` becomes FINISHED after the last step and
+        FAILED when a step raises (ConvergenceError: the forces did not converge; ValueError:
+        the contact left the rail interface; a subsystem's error, e.g. a node of the twin lost).
+        """
+        if self.state is None:
+            raise RuntimeError("StaggeredTimeMarching.step: static_start() comes first")
+        if self.status != RUNNING:
+            raise RuntimeError(f"StaggeredTimeMarching.step: no step to take, the run is {self.status}")
+        t_next, dt, checkpoint, sample_t = self._times[self._next]
+        try:
+            state, iterations = self._advance(self.n_steps + 1, t_next, dt)
+        except BaseException:
+            self.status = FAILED
+            raise
+        self._next += 1
+        self.n_steps += 1
+        self.n_iterations += iterations
+        self.t, self.dt, self.at_checkpoint = t_next, dt, checkpoint
+        self.sample_t_s = None if math.isnan(sample_t) else sample_t
+        if self._next == len(self._times):
+            self.status = FINISHED
+        return state, iterations
+
+    def _advance(self, step: int, t_next: float, dt: float) -> tuple:
+        """Converged step number ``step`` of size dt (s) to t_next (s); returns (ContactState, iterations)."""
+        if isinstance(self.path, PrescribedPath):
+            self.state = self.path.advance(step, t_next, dt)
+            return self.state, 1
         tol = self.solver.tolerance * self.force_scale_N
         forces = self._predicted_forces(dt)
         # Contact points of the previous step, carried along with their wheels (one speed).
@@ -289,25 +284,7 @@ class StaggeredTimeMarching:
         controls = self._controls
         if controls is None or controls.tolerance_N != tol:
             controls = self._controls = IterationControls(tol, self.solver.max_iterations, NEWTON_SWEEPS)
-        compiled = self._compiled_inputs(dt)
-        if compiled is not None:
-            # Both subsystems are this process's models: the whole step in one compiled call.
-            vehicle, track, contact = compiled
-            done = unpack_as(StepResult, compiled_step(
-                vehicle.kernel_arguments, tuple(self.vehicle.committed_state()), track.kernel_arguments,
-                tuple(self.track.committed_state()), dt, t_next, contact, forces, tuple(points), tuple(controls),
-                tuple(track.last_interface)))
-            track.last_interface = done.interface
-            x_w = done.wheel_x_m
-            result = done.contact
-            if result.iterations > 0:
-                self.vehicle.set_committed_state(*done.vehicle)
-                self.track.set_committed_state(*done.track)
-        else:
-            x_w = self.vehicle.wheel_positions_m(t_next)
-            zones = self.contact.zones(x_w)
-            irregularity = self.profile.height_m(zones.samples)
-            result = self._method_step(step, dt, zones, irregularity, forces, points, controls)
+        result, x_w = self.path.iterate(step, t_next, dt, forces, points, controls)
         iterations = result.iterations
         residual = result.residual_N
         if iterations == OUTSIDE_INTERFACE:
@@ -325,3 +302,41 @@ class StaggeredTimeMarching:
             f"iterations: wheel {self.vehicle.wheel_ids[worst]} at x = {x_w[worst]:.4f} m still changes by "
             f"{abs(residual[worst]):.4g} N (tolerance {tol:.4g} N); try a smaller solver.fine_step_s or "
             f"solver.coarse_step_s, or more solver.max_iterations")
+
+    # ------------------------------------------------------------------ the time loop
+    def run(self, listeners: Iterable[RunListener] = (), stop_requested: Callable[[], bool] = lambda: False,
+            progress: Callable[["StaggeredTimeMarching"], None] | None = None) -> str | None:
+        """The run: static start, then every step of the schedule (the one time loop of the
+        in-process runner, the twin's coordinator, the tests and the benchmarks).
+
+        ``listeners`` get ``on_sample(t)`` for the static state and at every sensor sample
+        instant, ``on_step(t, dt, state, iterations)`` after every committed step, in their
+        order. After every coarse step ``progress(self)`` is called (when given) and then
+        ``stop_requested()``: when it is true the run stops there. Returns None when the run
+        reached the end of its schedule, else why not (a ConvergenceError's message, or
+        INTERRUPTED); any other error (a node of the twin lost) propagates.
+        """
+        listeners = list(listeners)
+        try:
+            self.static_start()
+        except ConvergenceError as exc:
+            self.status = FAILED
+            return str(exc)
+        for listener in listeners:
+            listener.on_sample(self.t)
+        while self.status == RUNNING:
+            try:
+                state, iterations = self.step()
+            except ConvergenceError as exc:
+                return str(exc)
+            for listener in listeners:
+                listener.on_step(self.t, self.dt, state, iterations)
+            if self.sample_t_s is not None:
+                for listener in listeners:
+                    listener.on_sample(self.sample_t_s)
+            if self.at_checkpoint:
+                if progress is not None:
+                    progress(self)
+                if stop_requested():
+                    return INTERRUPTED
+        return None

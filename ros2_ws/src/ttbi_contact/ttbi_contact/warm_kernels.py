@@ -45,44 +45,39 @@ def warm() -> int:
 
 
 def _default_steps_into_the_rssi(compiled: bool) -> int:
-    """Steps of the default scenario until five of them had a wheel on a wide detection zone."""
+    """Steps of the default scenario's schedule until five of them had a wheel on a wide
+    detection zone."""
     from .simulation import load_simulation
+    from .step_paths import STEP_COMPILED, STEP_METHODS
 
-    sim = load_simulation(None)
+    sim = load_simulation(None, STEP_COMPILED if compiled else STEP_METHODS)
     stm = sim.stm
-    stm.use_compiled_step = compiled
     stm.static_start()
-    t, step = 0.0, 0
     wide_steps = 0
     while wide_steps < 5:
-        x_w = sim.vehicle.wheel_positions_m(t)
-        near = bool(np.any(sim.contact.near_rssi(x_w + 0.02)))
-        dt = sim.solver.fine_step_s if near else sim.solver.coarse_step_s
-        step += 1
-        t += dt
-        stm.step(step, t, dt)
-        wide_steps += near
-        if step > 2000:
+        stm.step()
+        wide_steps += bool(np.any(sim.contact.near_rssi(sim.vehicle.wheel_positions_m(stm.t))))
+        if stm.n_steps > 2000:
             raise RuntimeError("warm_kernels: no wheel reached the default scenario's RSSI in 2000 steps")
-    sim.track_bridge.sensor_readings(t)
-    return step
+    sim.track_bridge.sensor_readings(stm.t)
+    return stm.n_steps
 
 
 def throw_away_steps(sim) -> float:
     """The twin coordinator's kernels (the STM iteration and the contact search, through the
     subsystems' methods as with the nodes' proxies) loaded and run once, on a copy of its
     simulation: the static start, a coarse and a fine step. Returns the simulated time (s)."""
+    from .schedule import fixed_steps
+    from .step_paths import STEP_METHODS
+
     sim = copy.deepcopy(sim)
-    stm = sim.stm
-    stm.use_compiled_step = False
+    stm = sim.marching(STEP_METHODS, fixed_steps([sim.solver.coarse_step_s, sim.solver.fine_step_s]))
     stm.static_start()
-    t = 0.0
-    for step, dt in enumerate((sim.solver.coarse_step_s, sim.solver.fine_step_s), start=1):
-        t += dt
-        stm.step(step, t, dt)
-    sim.track_bridge.sensor_readings(t)
-    sim.vehicle.body_accelerations_mps2(t)
-    return t
+    while stm.status == "running":
+        stm.step()
+    sim.track_bridge.sensor_readings(stm.t)
+    sim.vehicle.body_accelerations_mps2(stm.t)
+    return stm.t
 
 
 def main() -> int:

@@ -38,7 +38,7 @@ from ttbi_io.sample_messages import clock_message, wheel_force_message
 from ttbi_contact.run_output import write_summary
 from ttbi_contact.runner import _format_summary, run_simulation
 from ttbi_contact.simulation import build_simulation
-from ttbi_contact.stm import StaggeredTimeMarching
+from ttbi_contact.step_paths import STEP_OVERLAPPED
 from ttbi_contact.warm_kernels import throw_away_steps
 from ttbi_interfaces.msg import WheelRailForces
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
@@ -105,7 +105,8 @@ class CoordinatorNode(Node):
         sim = self.sim
         sim.vehicle = VehicleProxy(sim.vehicle, vehicle_link, exchange)
         sim.track_bridge = TrackBridgeProxy(sim.track_bridge, track_link, exchange)
-        sim.stm = StaggeredTimeMarching(sim.vehicle, sim.track_bridge, sim.contact, sim.profile, sim.solver)
+        # The run's schedule; both tentative steps of a step asked for at once (step_paths.py).
+        sim.stm = sim.marching(STEP_OVERLAPPED)
         self.exchange = exchange
 
     def _handshake(self, executor, peer: str, service: str, deadline: float) -> None:

@@ -30,7 +30,7 @@ from ttbi_common.scenario import load_scenario_file
 from ttbi_io.constants import TRACK_BRIDGE_STEP_SERVICE, VEHICLE_STEP_SERVICE
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
-from ttbi_contact.stm import StaggeredTimeMarching
+from ttbi_contact.step_paths import STEP_OVERLAPPED
 from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
 
 from .ros_proxies import LockstepExchange, ServiceLink, TrackBridgeProxy, VehicleProxy
@@ -59,7 +59,7 @@ def exchange_latency(scenario: Path, n_exchanges: int, env: dict) -> np.ndarray:
             executor.spin_once(timeout_sec=0.05)
         vehicle = VehicleProxy(sim.vehicle, links[0], exchange)
         track = TrackBridgeProxy(sim.track_bridge, links[1], exchange)
-        stm = StaggeredTimeMarching(vehicle, track, sim.contact, sim.profile, sim.solver)
+        stm = sim.marching(STEP_OVERLAPPED, vehicle=vehicle, track_bridge=track)
         state = stm.static_start()
         dt = sim.solver.coarse_step_s
         zones = sim.contact.zones(sim.vehicle.wheel_positions_m(0.0))

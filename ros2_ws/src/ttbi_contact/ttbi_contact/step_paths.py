@@ -1,0 +1,184 @@
+"""The ways one STM step is taken (paper section 3.1; stm.py derives the iteration).
+
+The STM solver (stm.StaggeredTimeMarching) picks one of them once, when it is built
+(:func:`choose_step_path`):
+
+- ``CompiledPath`` (``STEP_COMPILED``): both subsystems are this process's models
+  (subsystems.CompiledVehicle, CompiledTrackBridge): the whole step is one compiled call of the
+  same kernels (compiled_step.py);
+- ``MethodPath`` (``STEP_METHODS``): through the subsystems' methods (subsystems.VehicleSubsystem,
+  TrackBridgeSubsystem): both tentative steps under the predicted forces, the compiled iteration
+  on their affine responses (stm_iteration.iterate_step), then both commits;
+- ``OverlappedPath`` (``STEP_OVERLAPPED``): the method path for subsystems behind services
+  (subsystems.RemoteVehicle, RemoteTrackBridge: the twin's ROS 2 proxies), whose tentative
+  steps are asked for together and answered in parallel;
+- ``PrescribedPath``: prescribed forces (contact kind ``prescribed``, the moving force) take no
+  iteration: the forces at the wheels' positions are committed. It is the path of every
+  scenario with prescribed contact, whatever was asked for.
+
+The iterated paths return the iteration's outcome (kernel_packs.IterationResult) and the wheel
+positions; the solver (stm.py) checks and keeps it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ttbi_common.newmark import plain_tuples
+
+from .compiled_step import NOT_RAIL_DOFS, compiled_step
+from .kernel_packs import (ContactInputs, ContactPoints, IterationControls, Predictions, ProfileTables, StepResult,
+                           unpack_as)
+from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
+from .subsystems import (CompiledTrackBridge, CompiledVehicle, RemoteTrackBridge, RemoteVehicle,
+                         TrackBridgeSubsystem, VehicleSubsystem)
+
+__all__ = ["STEP_COMPILED", "STEP_METHODS", "STEP_OVERLAPPED", "STEP_PRESCRIBED", "NOT_RAIL_DOFS",
+           "OUTSIDE_INTERFACE", "CompiledPath", "MethodPath", "OverlappedPath", "PrescribedPath",
+           "choose_step_path"]
+
+STEP_COMPILED = "compiled"
+STEP_METHODS = "methods"
+STEP_OVERLAPPED = "overlapped"
+STEP_PRESCRIBED = "prescribed"
+
+
+def choose_step_path(vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact, profile,
+                     name: str | None = None):
+    """The step path of a solver, once: prescribed forces take the prescribed path; otherwise
+    ``name`` (STEP_COMPILED, STEP_METHODS, STEP_OVERLAPPED), or when None the compiled step
+    for two in-process models, the overlapped one for two subsystems behind services, else the
+    method path. A path the subsystems cannot take is a TypeError naming what they lack."""
+    if contact.kind == "prescribed":
+        return PrescribedPath(vehicle, track, contact)
+    compiled = isinstance(vehicle, CompiledVehicle) and isinstance(track, CompiledTrackBridge)
+    remote = isinstance(vehicle, RemoteVehicle) and isinstance(track, RemoteTrackBridge)
+    if name is None:
+        name = STEP_COMPILED if compiled else STEP_OVERLAPPED if remote else STEP_METHODS
+    if name == STEP_COMPILED and not compiled:
+        raise TypeError("the compiled step needs two models of this process (subsystems.CompiledVehicle and "
+                        f"CompiledTrackBridge), not {type(vehicle).__name__} and {type(track).__name__}")
+    if name == STEP_OVERLAPPED and not remote:
+        raise TypeError("the overlapped step needs two subsystems behind services (subsystems.RemoteVehicle and "
+                        f"RemoteTrackBridge), not {type(vehicle).__name__} and {type(track).__name__}")
+    paths = {STEP_COMPILED: CompiledPath, STEP_METHODS: MethodPath, STEP_OVERLAPPED: OverlappedPath}
+    if name not in paths:
+        raise ValueError(f"step path {name!r}: expected one of {sorted(paths)}")
+    return paths[name](vehicle, track, contact, profile)
+
+
+class PrescribedPath:
+    """Prescribed wheel forces (a moving force): committed where the wheels are, no iteration."""
+
+    name = STEP_PRESCRIBED
+
+    def __init__(self, vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact):
+        self.vehicle = vehicle
+        self.track = track
+        self.contact = contact
+
+    def advance(self, step: int, t_next: float, dt: float):
+        """The committed step of size dt (s) to t_next (s): the contact state of the prescribed forces."""
+        x_w = self.vehicle.wheel_positions_m(t_next)
+        state = self.contact.evaluate(self.contact.zones(x_w), None, None)
+        rail = self.track.rail_interface(np.zeros(0), state.point_x_m)
+        self.track.commit(step, dt, rail.dofs, rail.load_vector(state.point_x_m, state.point_force_N))
+        self.vehicle.commit(step, dt, state.wheel_force_N)
+        return state
+
+
+class MethodPath:
+    """The step through the subsystems' methods (module doc)."""
+
+    name = STEP_METHODS
+
+    def __init__(self, vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact, profile):
+        self.vehicle = vehicle
+        self.track = track
+        self.contact = contact
+        self.profile = profile
+
+    def predictions(self, step: int, dt: float, forces, interface_dofs, interface_loads):
+        """Both subsystems' tentative steps under the predicted forces (stm.py, step 2)."""
+        return (self.vehicle.predict(step, dt, forces),
+                self.track.predict(step, dt, interface_dofs, interface_loads))
+
+    def iterate(self, step: int, t_next: float, dt: float, forces, points: ContactPoints,
+                controls: IterationControls):
+        """Tentative steps under the predicted forces (N) at the last step's contact points, the
+        compiled iteration on their affine responses, then both commits (when it converged).
+        Returns (kernel_packs.IterationResult, wheel positions x m)."""
+        x_w = self.vehicle.wheel_positions_m(t_next)
+        zones = self.contact.zones(x_w)
+        irregularity = self.profile.height_m(zones.samples)
+        load = forces[points.wheel] * points.share
+        rail = self.track.rail_interface(zones.samples, points.x_m)
+        b_pred = rail.load_vector(points.x_m, load)
+        y_pred, q_pred = self.predictions(step, dt, forces, rail.dofs, b_pred)
+        D = self.vehicle.wheel_flexibility_m_per_N(dt)
+        G = self.track.interface_flexibility(dt, rail.dofs)
+        result = iterate_step(zones.tables, irregularity, rail.tables,
+                              Predictions(y_pred, forces.copy(), D, q_pred, b_pred, G), self.contact.kernel_law,
+                              points, controls)
+        if result.iterations > 0:
+            # Step 3: both subsystems complete the step under the converged forces.
+            self.vehicle.commit(step, dt, result.forces_N)
+            self.track.commit(step, dt, rail.dofs, result.interface_loads_N)
+        return result, x_w
+
+
+class OverlappedPath(MethodPath):
+    """The method path for subsystems behind services: both tentative steps go out together
+    and are answered in parallel (ttbi_twin.ros_proxies)."""
+
+    name = STEP_OVERLAPPED
+
+    def predictions(self, step: int, dt: float, forces, interface_dofs, interface_loads):
+        pending_vehicle = self.vehicle.predict_async(step, dt, forces)
+        pending_track = self.track.predict_async(step, dt, interface_dofs, interface_loads)
+        return pending_vehicle.result(), pending_track.result()
+
+
+class CompiledPath:
+    """Both subsystems are this process's models: the whole step in one compiled call."""
+
+    name = STEP_COMPILED
+
+    def __init__(self, vehicle: CompiledVehicle, track: CompiledTrackBridge, contact, profile):
+        self.vehicle = vehicle
+        self.track = track
+        self.contact = contact
+        self.profile = profile
+        self._contact_arguments = None   # kernel_packs.ContactInputs of the compiled step (plain), made on first use
+        self._method_path = MethodPath(vehicle, track, contact, profile)
+
+    def _contact_inputs(self) -> tuple:
+        """The vehicle's kinematics, zone rules, rail profile and contact law (fixed for a run),
+        as the plain tuples of kernel_packs.ContactInputs."""
+        if self._contact_arguments is None:
+            c = self.contact
+            self._contact_arguments = plain_tuples(ContactInputs(
+                self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
+                ProfileTables(*self.profile.kernel_tables()), c.kernel_law))
+        return self._contact_arguments
+
+    def iterate(self, step: int, t_next: float, dt: float, forces, points: ContactPoints,
+                controls: IterationControls):
+        """The step as one compiled call (compiled_step.compiled_step) from both models'
+        step-size contexts (ttbi_vehicle.vehicle_model.VehicleStepContext,
+        ttbi_bridge.track_bridge_model.TrackStepContext), committed into both models; returns
+        what MethodPath.iterate returns. A vehicle without DOFs has no compiled step: its steps
+        go through the methods."""
+        vehicle = self.vehicle.step_context(dt)
+        if vehicle.kernel_inputs is None:
+            return self._method_path.iterate(step, t_next, dt, forces, points, controls)
+        track = self.track.step_context(dt)
+        done = unpack_as(StepResult, compiled_step(
+            vehicle.kernel_arguments, tuple(self.vehicle.committed_state()), track.kernel_arguments,
+            tuple(self.track.committed_state()), dt, t_next, self._contact_inputs(), forces, tuple(points),
+            tuple(controls), tuple(track.last_interface)))
+        track.last_interface = done.interface
+        if done.contact.iterations > 0:
+            self.vehicle.set_committed_state(*done.vehicle)
+            self.track.set_committed_state(*done.track)
+        return done.contact, done.wheel_x_m
