@@ -15,6 +15,11 @@ argument types (its type fingerprint spells out every field name), 0.3 us for a 
 for the step's nineteen packs in and out that was 40 us a step, some 6 % of the default
 scenario's step (measured 2026-12-16 on this project's 2-core VM).
 
+The packs' layouts are compiled into the njit kernels that unpack them, and numba checks a
+cached kernel against its own file only: scripts/setup.sh compiles the kernels again when a file
+that names njit changes, which is why this file and ttbi_vehicle.vehicle_model (whose pack has
+no kernel beside it) name it.
+
 Positions x are along the track (m), forces upward on the wheel (N, compression positive).
 """
 

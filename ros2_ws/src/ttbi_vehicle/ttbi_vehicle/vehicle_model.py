@@ -29,7 +29,10 @@ CONTACT_PRESCRIBED = "prescribed"
 
 
 class VehicleKernelInputs(NamedTuple):
-    """The vehicle's fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step)."""
+    """The vehicle's fixed inputs of a compiled step of size dt (ttbi_contact.compiled_step).
+
+    Its layout is compiled into the njit kernel that unpacks it (ttbi_contact.kernel_packs:
+    after a change of its fields scripts/setup.sh compiles the kernels again)."""
 
     newmark: DenseStepInputs     # the train's M, C, predictor coefficients, K_eff^-1, beta, gamma
     gravity_N: np.ndarray        # gravity load on every DOF (N, upward positive)
