@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message
 from ttbi_dashboard import dashboard_command
 from ttbi_dashboard.ws_subprotocol import rewrite_protocol_header
 from ttbi_io.bag_reader import open_bag
-from ttbi_record.rosutil import message_class
+from ttbi_io.msg_definitions import message_class
 
 from inprocess_bag import short_run
 from ros_processes import DomainIds, ros_env

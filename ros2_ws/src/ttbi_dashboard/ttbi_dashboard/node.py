@@ -4,7 +4,6 @@ only when it starts the node, so that ``--help`` works without rclpy."""
 
 from __future__ import annotations
 
-import importlib
 import math
 
 from geometry_msgs.msg import PointStamped
@@ -16,6 +15,7 @@ from ttbi_io.cdr import (CdrError, decode_clock, decode_imu_z, decode_point_stam
                          decode_wheel_rail_forces)
 from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, CLOCK_TOPIC, CLOCK_TYPE, DISPLACEMENT_TOPIC_PREFIX, IMU_TYPE,
                                POINT_TYPE, TTBI_TOPIC_PREFIX, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, sensor_qos)
+from ttbi_io.msg_definitions import MessageTypeError, message_class
 
 from .aggregator import Aggregator
 from .dashboard_node import PARAMETERS, bridge_length_from_scenario
@@ -26,19 +26,6 @@ DRAIN_MAX = 500          # messages taken per callback beyond the one the execut
 # peak), and the recent history of a run already going. Keep-last: a reader never makes a
 # writer wait.
 _QOS = sensor_qos()
-
-
-def message_class(type_name: str):
-    """The generated Python class of 'pkg/msg/Name' (importing ``pkg.msg``, as
-    rosidl_runtime_py.utilities.get_message does; that package is not among the ROS wheels),
-    or None."""
-    parts = type_name.split("/")
-    if len(parts) != 3 or parts[1] != "msg":
-        return None
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2], None)
-    except ImportError:
-        return None
 
 
 class DashboardNode(Node):
@@ -118,7 +105,10 @@ class DashboardNode(Node):
 
     def _forward_only(self, topic: str, type_name: str) -> None:
         """A /ttbi topic the page does not show (body accelerations, interface force): Foxglove only."""
-        msg_cls = message_class(type_name)
+        try:
+            msg_cls = message_class(type_name)
+        except MessageTypeError:
+            msg_cls = None
         if msg_cls is None:
             self.get_logger().warning(f"foxglove: not forwarding {topic}: no Python class for {type_name}")
         if msg_cls is None or not self.foxglove.add_topic(topic, type_name):

@@ -1,4 +1,4 @@
-"""ROS 2 message definitions: the full ``ros2msg`` schema text of a type and its RIHS01 hash.
+"""ROS 2 message definitions: the full ``ros2msg`` schema text of a type, its RIHS01 hash, its Python class.
 
 The ``.msg`` files are looked up (see :func:`message_definition_search_path`) in
 ``share/<pkg>/msg/`` of every prefix in ``AMENT_PREFIX_PATH``, under the running interpreter's
@@ -8,6 +8,7 @@ re-exports these names) and the dashboard's Foxglove bridge.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 import re
@@ -187,3 +188,29 @@ def find_type_hash(msg_type: str, definition: str | None = None) -> str:
         return ""
 
 
+class MessageTypeError(LookupError):
+    """A message type has no Python class here (package not installed / not built)."""
+
+
+def message_class(type_name: str):
+    """The generated Python class of 'pkg/msg/Name' (or 'pkg/Name'), e.g. sensor_msgs.msg.Imu.
+
+    rosidl_runtime_py is not among the Jazzy wheels, so this imports ``pkg.msg`` by name, as
+    rosidl_runtime_py.utilities.get_message does.
+    """
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        pkg, name = parts
+    elif len(parts) == 3 and parts[1] == "msg":
+        pkg, _, name = parts
+    else:
+        raise MessageTypeError(f"not a message type name: {type_name!r}")
+    try:
+        module = importlib.import_module(f"{pkg}.msg")
+    except ImportError as exc:
+        raise MessageTypeError(f"message type {type_name}: cannot import {pkg}.msg ({exc}); is the package "
+                               "installed in the venv or built in ros2_ws (source scripts/env.sh)?") from None
+    cls = getattr(module, name, None)
+    if cls is None:
+        raise MessageTypeError(f"message type {type_name}: {pkg}.msg has no {name}")
+    return cls

@@ -3,7 +3,6 @@ profiles to and from rosbag2's metadata form, signal handling."""
 
 from __future__ import annotations
 
-import importlib
 import signal
 from typing import Any, Callable
 
@@ -11,35 +10,8 @@ from rclpy.duration import Duration
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
 from ttbi_io.constants import INFINITE_DURATION as INFINITE  # rosbag2's spelling of an infinite duration
+from ttbi_io.msg_definitions import MessageTypeError, message_class  # noqa: F401 - the recorder's and player's
 _INFINITE_NS = 9223372036854775807
-
-
-class MessageTypeError(LookupError):
-    """A message type has no Python class here (package not installed / not built)."""
-
-
-def message_class(type_name: str):
-    """The generated Python class of 'pkg/msg/Name' (or 'pkg/Name'), e.g. sensor_msgs.msg.Imu.
-
-    rosidl_runtime_py is not among the Jazzy wheels, so this imports ``pkg.msg`` by name, as
-    rosidl_runtime_py.utilities.get_message does.
-    """
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        pkg, name = parts
-    elif len(parts) == 3 and parts[1] == "msg":
-        pkg, _, name = parts
-    else:
-        raise MessageTypeError(f"not a message type name: {type_name!r}")
-    try:
-        module = importlib.import_module(f"{pkg}.msg")
-    except ImportError as exc:
-        raise MessageTypeError(f"message type {type_name}: cannot import {pkg}.msg ({exc}); is the package "
-                               "installed in the venv or built in ros2_ws (source scripts/env.sh)?") from None
-    cls = getattr(module, name, None)
-    if cls is None:
-        raise MessageTypeError(f"message type {type_name}: {pkg}.msg has no {name}")
-    return cls
 
 
 def _duration_dict(d: Duration | None) -> dict:
