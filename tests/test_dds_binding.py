@@ -73,5 +73,5 @@ def test_receive_sockets_bind_to_loopback_and_the_recorder_still_records(procs, 
     out = subprocess.run([sys.executable, "-m", "ttbi_record.analyse", str(bag)], env=env, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    from ttbi_record.bagfile import open_bag
+    from ttbi_io.bag_reader import open_bag
     assert open_bag(bag).message_count == published == 7 * 200

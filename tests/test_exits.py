@@ -19,9 +19,9 @@ import yaml
 from mcap.reader import NonSeekingReader, make_reader
 from rosbags.highlevel import AnyReader
 
-from ttbi_common import cdr
-from ttbi_common.bag import Rosbag2Writer
-from ttbi_record.bagfile import open_bag
+from ttbi_io import cdr
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_reader import open_bag
 
 from ros_processes import DomainIds, bag_metadata_counts, wait_until, ros_env
 

@@ -16,9 +16,9 @@ import sys
 import numpy as np
 import pytest
 
-from ttbi_common.bag import Rosbag2Writer
-from ttbi_common.topics import CLOCK_TOPIC, CLOCK_TYPE
-from ttbi_common.sample_messages import clock_message
+from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.constants import CLOCK_TOPIC, CLOCK_TYPE
+from ttbi_io.sample_messages import clock_message
 from ttbi_inspect import detect, twin_runs
 from ttbi_inspect import inspect as inspect_cli
 

@@ -1,5 +1,0 @@
-"""Moved to ttbi_io.constants (the message layer, ros2_ws/src/ttbi_io). This re-export stays only
-until the last importer of the old name (a test module outside the message layer) names ttbi_io."""
-
-from ttbi_io.cdr import split_ns  # noqa: F401
-from ttbi_io.constants import *  # noqa: F401,F403

@@ -1,5 +1,0 @@
-"""Moved to ttbi_io.bag_reader (the message layer, ros2_ws/src/ttbi_io). This re-export stays only
-until the last importer of the old name (a test module outside the message layer) names ttbi_io."""
-
-from ttbi_io.bag_reader import *  # noqa: F401,F403
-from ttbi_io.bag_reader import is_pattern  # noqa: F401
