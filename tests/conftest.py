@@ -36,3 +36,21 @@ def procs(tmp_path):
         yield p
     finally:
         p.stop_all()
+
+
+BROWSER_FIXTURES = {"browser", "page"}
+"""Fixtures that start chromium (tests/test_dashboard.py): a test using one is marked browser."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """Hold the test tiers (pytest.ini) to what the tests do: a test that drives the browser is
+    marked browser, and no test is in the physics tier and in the ros or browser tier at once."""
+    wrong = []
+    for item in items:
+        marks = {m.name for m in item.iter_markers()}
+        if BROWSER_FIXTURES & set(getattr(item, "fixturenames", ())) and "browser" not in marks:
+            wrong.append(f"{item.nodeid}: uses the browser but is not marked browser")
+        if "physics" in marks and marks & {"ros", "browser"}:
+            wrong.append(f"{item.nodeid}: marked physics and {' and '.join(sorted(marks & {'ros', 'browser'}))}")
+    if wrong:
+        raise pytest.UsageError("test tiers (pytest.ini markers):\n" + "\n".join(wrong))

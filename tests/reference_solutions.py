@@ -34,6 +34,9 @@ References
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
 __all__ = [
@@ -42,6 +45,9 @@ __all__ = [
     "moving_force_modal_response",
     "moving_force_deflection",
     "moving_sprung_mass_reference",
+    "sprung_mass_parameters",
+    "sprung_mass_case",
+    "stored_sprung_mass_reference",
 ]
 
 _TWO_PI = 2.0 * np.pi
@@ -268,3 +274,96 @@ def moving_force_deflection(x, t, P, v, L, EI, m_per_length, n_terms=200, dampin
 # reproduction's Figure 8 draws it. It stays independent of the simulator: that module imports only
 # numpy and scipy (tests/test_paper_report.py checks it), like everything in this file.
 from ttbi_studies.sprung_mass_reference import moving_sprung_mass_reference  # noqa: E402
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. Stored sprung-mass references (computed once by tests/data/make_reference_solutions.py)
+# ---------------------------------------------------------------------------------------------
+
+STORED_REFERENCES = Path(__file__).resolve().parent / "data" / "sprung_mass_references.npz"
+"""Sprung-mass references computed once (tests/data/make_reference_solutions.py): the 30-mode ones
+of the bundled scenarios sprung_mass_biggs and sprung_mass_sinusoidal
+(tests/test_verification_models.py), the Biggs beam with 20 and 40 modes and its slow-speed
+limits (tests/test_reference_solutions.py), and one cheap case that tests/test_reference_solutions.py
+recomputes to hold the file to this module."""
+
+PARAMETER_KEYS = ("L", "EI", "m_per_length", "Mv", "kv", "v", "amplitude_m", "wavelength_m")
+OUTPUT_KEYS = ("t", "midspan_w", "mass_y", "mass_v", "mass_acc", "contact_force")
+
+
+def sprung_mass_parameters(scenario: dict) -> dict:
+    """The reference's inputs from a sprung-mass scenario (a dict of a bundled sprung_mass_* file).
+
+    L span (m), EI = E I (N m^2), m_per_length = A rho (kg/m), Mv sprung mass (kg), kv spring
+    (N/m), v = speed_kmh / 3.6 (m/s); amplitude_m and wavelength_m (m) of the first rail sinusoid
+    (0 and 1 for a smooth rail)."""
+    v, br = scenario["vehicle"], scenario["bridge"]
+    waves = (scenario.get("irregularities") or {}).get("sinusoids") or []
+    wave = waves[0] if waves else {"amplitude_m": 0.0, "wavelength_m": 1.0}
+    return {"L": br["length_m"], "EI": br["youngs_modulus_Pa"] * br["second_moment_m4"],
+            "m_per_length": br["area_m2"] * br["density_kg_per_m3"], "Mv": v["mass_kg"],
+            "kv": v["stiffness_N_per_m"], "v": v["speed_kmh"] / 3.6,
+            "amplitude_m": wave["amplitude_m"], "wavelength_m": wave["wavelength_m"]}
+
+
+def sprung_mass_case(parameters: dict, options: dict) -> dict:
+    """moving_sprung_mass_reference of ``parameters`` (sprung_mass_parameters) with ``options``
+    (its keyword arguments: n_modes, n_out or t_eval, t_end, rtol, atol); the sinusoidal rail
+    profile r(x) = amplitude_m sin(2 pi x / wavelength_m) included when amplitude_m is not 0."""
+    a, lam = parameters["amplitude_m"], parameters["wavelength_m"]
+    profile = None
+    if a != 0.0:
+        def profile(x):
+            return a * np.sin(2 * np.pi * np.asarray(x) / lam)
+    p = dict(options)
+    if "t_eval" in p:
+        p["t_eval"] = np.asarray(p["t_eval"], dtype=float)
+    return moving_sprung_mass_reference(parameters["L"], parameters["EI"], parameters["m_per_length"],
+                                        parameters["Mv"], parameters["kv"], parameters["v"], profile=profile, **p)
+
+
+def _stored() -> dict:
+    if not _STORED:
+        with np.load(STORED_REFERENCES) as data:
+            _STORED.update({key: data[key] for key in data.files})
+    return _STORED
+
+
+_STORED: dict = {}
+
+
+def stored_case_names() -> list:
+    """The names of the cases in the stored file."""
+    return sorted({key.split("/", 1)[0] for key in _stored()})
+
+
+def stored_sprung_mass_reference(name: str, parameters: dict | None = None) -> dict:
+    """A stored reference case: its ``parameters`` (sprung_mass_parameters, floats), ``options``
+    and the outputs ``t`` (s), ``midspan_w`` (m, up), ``mass_y`` (m, up), ``mass_v`` (m/s),
+    ``mass_acc`` (m/s^2, up) and ``contact_force`` (N) as moving_sprung_mass_reference returns
+    them. With ``parameters`` given, they must be the ones the case was computed for (else
+    ValueError: run tests/data/make_reference_solutions.py)."""
+    data = _stored()
+    stored = dict(zip(PARAMETER_KEYS, data[f"{name}/parameters"].tolist()))
+    if parameters is not None and {k: float(parameters[k]) for k in PARAMETER_KEYS} != stored:
+        raise ValueError(f"{STORED_REFERENCES.name}: case {name} was computed for {stored}, not for {parameters}; "
+                         "run tests/data/make_reference_solutions.py")
+    out = {"parameters": stored, "options": json.loads(str(data[f"{name}/options"]))}
+    out.update({key: data[f"{name}/{key}"] for key in OUTPUT_KEYS})
+    return out
+
+
+def write_stored_references(path: Path, cases: dict, keep: bool = False) -> None:
+    """Compute every case ``name -> (parameters, options)`` (sprung_mass_case) and write them to
+    ``path``; with ``keep``, the cases already in the file that are not named are kept."""
+    arrays = {}
+    if keep and Path(path).is_file():
+        with np.load(path) as data:
+            arrays = {key: data[key] for key in data.files if key.split("/", 1)[0] not in cases}
+    for name, (parameters, options) in cases.items():
+        ref = sprung_mass_case(parameters, options)
+        arrays[f"{name}/parameters"] = np.array([float(parameters[k]) for k in PARAMETER_KEYS])
+        arrays[f"{name}/options"] = np.array(json.dumps(options))
+        for key in OUTPUT_KEYS:
+            arrays[f"{name}/{key}"] = ref[key]
+    np.savez_compressed(path, **arrays)

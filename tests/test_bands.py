@@ -9,6 +9,8 @@ import pytest
 
 from ttbi_studies.bands import band_edges_hz, deck_acceleration_bands, split_bands
 
+pytestmark = [pytest.mark.physics]
+
 FREQS_HZ = (5.3, 19.5, 42.0)          # a loaded 16 m deck's first three modes, about
 FS_HZ = 1000.0
 

@@ -16,6 +16,8 @@ from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_studies.calibration import CHOSEN_MASS_T_PER_M, PAPER_PEAK_MPS2, TOLERANCE, bridge_section
 
+pytestmark = [pytest.mark.physics]
+
 SMOOTH = "paper_calibrated_140kmh_smooth"
 
 

@@ -9,6 +9,8 @@ from ttbi_studies.calibration import (CHOSEN_MASS_T_PER_M, ENDS_KEY, MASSES_T_PE
                                       calibration_sweep, plot_calibration, run_calibration)
 from ttbi_studies.spec import load_sweep
 
+pytestmark = [pytest.mark.physics]
+
 
 def test_every_case_keeps_the_first_period_and_has_its_mass(tmp_path):
     sweep = load_sweep(calibration_sweep(), output=tmp_path / "cal")

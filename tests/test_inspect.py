@@ -46,10 +46,20 @@ def passes(tmp_path_factory):
 
 
 def _inspect(args):
+    """The command as a user runs it, in a process of its own."""
     return subprocess.run([sys.executable, "-m", "ttbi_inspect.inspect", *map(str, args)], env=child_env(),
                           capture_output=True, text=True, timeout=900)
 
 
+def _inspect_here(args, capsys):
+    """The same command's main() in this process (no interpreter start-up): (exit status, stdout, stderr)."""
+    capsys.readouterr()
+    code = inspect_cli.main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.physics
 def test_defect_detected_and_located(passes, tmp_path):
     out_json = tmp_path / "estimate.json"
     assert inspect_cli.main([str(passes["defect"]), "--scenario", str(passes["scenario"]),
@@ -65,6 +75,7 @@ def test_defect_detected_and_located(passes, tmp_path):
     assert len(est["stations"]) == 7 and est["sample_rate_Hz"] == pytest.approx(1000.0)
 
 
+@pytest.mark.physics
 def test_defect_free_pass_not_flagged(passes):
     speed, axles = twin_runs.axle_layout(twin_runs.base_scenario(str(passes["scenario"])))
     rec = passes["smooth_record"]
@@ -75,45 +86,51 @@ def test_defect_free_pass_not_flagged(passes):
     assert json.loads(res.stdout)["rssi_present"] is False
 
 
-def test_first_stage_without_scenario_on_fewer_stations_at_500_Hz(passes, tmp_path):
+@pytest.mark.physics
+def test_first_stage_without_scenario_on_fewer_stations_at_500_Hz(passes, tmp_path, capsys):
     """Three stations (2, 4, 6 m), every second sample (500 Hz), train given on the command line."""
     rec = passes["defect_record"]
     bag = twin_runs.write_accel_bag(tmp_path / "three", rec, stations=["span_2_8", "span_3_8", "span_4_8"],
                                     every=2, with_positions=False)
     speed, axles = twin_runs.axle_layout(twin_runs.base_scenario(str(passes["scenario"])))
-    res = _inspect([bag, "--speed-kmh", speed * 3.6, "--axles=" + ",".join(f"{a:.4f}" for a in axles),
-                    "--span-m", 16])
-    assert res.returncode == 0, res.stderr
-    est = json.loads(res.stdout)
+    code, out, err = _inspect_here([bag, "--speed-kmh", speed * 3.6, "--axles=" + ",".join(f"{a:.4f}" for a in axles),
+                                    "--span-m", 16], capsys)
+    assert code == 0, err
+    est = json.loads(out)
     assert est["rssi_present"] is True and abs(est["position_m"] - 5.0) < 0.5
     assert est["sample_rate_Hz"] == pytest.approx(500.0) and est["depth_m"] is None
 
 
-def test_bag_without_accelerometers(passes, tmp_path):
+@pytest.mark.physics
+def test_bag_without_accelerometers(passes, tmp_path, capsys):
     with Rosbag2Writer(tmp_path / "clock_only") as bag:
         bag.add_topic(CLOCK_TOPIC, CLOCK_TYPE)
         for k in range(10):
             topic, data = clock_message(k * 1e-3)
             bag.write_serialized(topic, data, k * 1_000_000)
-    res = _inspect([tmp_path / "clock_only", "--scenario", passes["scenario"]])
-    assert res.returncode == 2
-    assert res.stderr.startswith("error: bag: got") and "/ttbi/bridge/accel/<station>" in res.stderr
+    code, _, err = _inspect_here([tmp_path / "clock_only", "--scenario", passes["scenario"]], capsys)
+    assert code == 2
+    assert err.startswith("error: bag: got") and "/ttbi/bridge/accel/<station>" in err
 
 
-def test_one_station_only(passes, tmp_path):
+@pytest.mark.physics
+def test_one_station_only(passes, tmp_path, capsys):
     bag = twin_runs.write_accel_bag(tmp_path / "one", passes["defect_record"], stations=["span_2_8"])
-    res = _inspect([bag, "--scenario", passes["scenario"]])
-    assert res.returncode == 2
-    assert "error: bag./ttbi/bridge/accel/*: got ['span_2_8']; at least 2 accelerometer stations" in res.stderr
+    code, _, err = _inspect_here([bag, "--scenario", passes["scenario"]], capsys)
+    assert code == 2
+    assert "error: bag./ttbi/bridge/accel/*: got ['span_2_8']; at least 2 accelerometer stations" in err
 
 
+@pytest.mark.physics
 def test_sample_rate_too_low(passes, tmp_path):
+    """Refused by the command in a process of its own: exit status 2, the message on stderr."""
     bag = twin_runs.write_accel_bag(tmp_path / "slow", passes["defect_record"], every=4)   # 250 Hz
     res = _inspect([bag, "--scenario", passes["scenario"]])
     assert res.returncode == 2
     assert "error: bag.sample_rate_Hz: got 250.0; at least 500 Hz" in res.stderr
 
 
+@pytest.mark.physics
 def test_comb_of_white_noise_is_chi_square():
     """For unit white noise the comb is chi-square with (window samples x stations) degrees of
     freedom: mean dof, variance 2 dof (what the score's scale assumes), within 5 % / 25 %."""
@@ -127,6 +144,7 @@ def test_comb_of_white_noise_is_chi_square():
     assert np.var(c) == pytest.approx(2 * dof, rel=0.25)
 
 
+@pytest.mark.physics
 def test_noise_as_the_node_draws_it():
     acc = np.zeros((3, 4))
     rng = np.random.default_rng(5)
@@ -148,22 +166,19 @@ def _wait_for_line(procs, name, text, proc, deadline_s=600.0):
     raise AssertionError(f"no '{text}' from {name}:\n{procs.log(name)}")
 
 
-def test_live_node_estimates_a_replayed_pass(passes, tmp_path):
+@pytest.mark.ros
+def test_live_node_estimates_a_replayed_pass(passes, procs):
     """The node on a replay of the noisy defect pass publishes one estimate after the train."""
-    from ros_processes import DomainIds, Processes, ros_env
+    from ros_processes import DomainIds, ros_env
     env = ros_env(DomainIds(first=61, blocks=2).fresh())
-    procs = Processes(tmp_path)
-    try:
-        node = procs.start("node", [sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args",
-                                    "-p", f"scenario:={passes['scenario']}", "-p", "refine:=false",
-                                    "-p", "idle_s:=3.0"], env)
-        player = procs.start("player", [sys.executable, "-m", "ttbi_record.player", str(passes["defect"]),
-                                        "--topics", "/ttbi/bridge/accel/*", "--clock", "none", "--wait-for-subscribers", "1",
-                                        "--wait-timeout", "300"], env)
-        assert player.wait(timeout=600) == 0, procs.log("player")
-        line = _wait_for_line(procs, "node", "estimate: ", node)
-        est = json.loads(line.split("estimate: ", 1)[1])
-        assert est["pass"] == 1 and est["rssi_present"] is True
-        assert abs(est["position_m"] - 5.0) < 0.5 and len(est["stations"]) == 7
-    finally:
-        procs.stop_all()
+    node = procs.start("node", [sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args",
+                                "-p", f"scenario:={passes['scenario']}", "-p", "refine:=false",
+                                "-p", "idle_s:=3.0"], env)
+    player = procs.start("player", [sys.executable, "-m", "ttbi_record.player", str(passes["defect"]),
+                                    "--topics", "/ttbi/bridge/accel/*", "--clock", "none", "--wait-for-subscribers", "1",
+                                    "--wait-timeout", "300"], env)
+    assert player.wait(timeout=600) == 0, procs.log("player")
+    line = _wait_for_line(procs, "node", "estimate: ", node)
+    est = json.loads(line.split("estimate: ", 1)[1])
+    assert est["pass"] == 1 and est["rssi_present"] is True
+    assert abs(est["position_m"] - 5.0) < 0.5 and len(est["stations"]) == 7

@@ -23,6 +23,8 @@ from ttbi_bridge.track_bridge_scenario import parse_bridge, parse_sensors, parse
 from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_contact.simulation import resolve_scenario
 
+pytestmark = [pytest.mark.physics]
+
 STIFF_N_PER_M = 1e12
 
 

@@ -12,6 +12,8 @@ import pytest
 from ttbi_studies import paper_findings as pfind
 from ttbi_studies.paper_report import ablation_lines, findings_lines
 
+pytestmark = [pytest.mark.physics]
+
 BANDS_SMOOTH = {"span_2_8": {"peak_mps2": {"quasi_static": 0.02, "mode_1": 0.20, "mode_2": 0.010, "higher": 0.03}},
                 "span_4_8": {"peak_mps2": {"quasi_static": 0.03, "mode_1": 0.25, "mode_2": 0.002, "higher": 0.02}}}
 

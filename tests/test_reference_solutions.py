@@ -14,6 +14,8 @@ from scipy.linalg import eigh
 
 import reference_solutions as ref
 
+pytestmark = [pytest.mark.physics]
+
 # --- Biggs (1964) / Yang & Yau (1997) sprung-mass benchmark --------------------------------
 BIGGS = dict(L=25.0, EI=2.87e9 * 2.90, m_per_length=2303.0, Mv=5750.0, kv=1.595e6,
              v=100.0 / 3.6)
@@ -334,14 +336,26 @@ def test_moving_force_broadcasting():
 # =============================================================================================
 
 
+BIGGS_PARAMETERS = {**BIGGS, "amplitude_m": 0.0, "wavelength_m": 1.0}
+"""The Biggs case as the stored references name their inputs (ref.sprung_mass_parameters)."""
+
+
+# The reference of the Biggs case with 20 and 40 modes (DOP853, rtol 1e-10, 4001 output times)
+# takes minutes on a loaded machine: it is computed once into tests/data/sprung_mass_references.npz
+# (tests/data/make_reference_solutions.py), which test_stored_references_are_what_this_module_computes
+# holds to this module.
 @pytest.fixture(scope="module")
 def biggs_20():
-    return ref.moving_sprung_mass_reference(**BIGGS, n_modes=20)
+    r = ref.stored_sprung_mass_reference("biggs_20", BIGGS_PARAMETERS)
+    assert r["options"] == {"n_modes": 20}
+    return r
 
 
 @pytest.fixture(scope="module")
 def biggs_40():
-    return ref.moving_sprung_mass_reference(**BIGGS, n_modes=40)
+    r = ref.stored_sprung_mass_reference("biggs_40", BIGGS_PARAMETERS)
+    assert r["options"] == {"n_modes": 40}
+    return r
 
 
 def test_sprung_mass_soft_spring_equals_moving_force():
@@ -365,6 +379,23 @@ def test_sprung_mass_rigid_spring_follows_beam():
     assert np.max(np.abs(r["mass_y"] - r["contact_w"])) < 1e-3 * scale
 
 
+STATIC_LIMIT_CASES = [(3, 4e-3), (1, 1e-3), (1, 2.5e-4)]
+"""(modes, speed parameter alpha) of the slow-speed limit; stored (tests/data/make_reference_solutions.py)."""
+
+
+def static_limit_case_name(n_modes, alpha):
+    return f"biggs_static_{n_modes}_modes_alpha_{alpha:g}"
+
+
+def static_limit_case(n_modes, alpha):
+    """(inputs, options) of the reference: the Biggs case at alpha = pi v / (omega_1 L), from entry
+    until the mass is at midspan, output at both ends only (rtol 1e-9, atol 1e-13)."""
+    v = alpha * omega1(BIGGS["L"], BIGGS["EI"], BIGGS["m_per_length"]) * BIGGS["L"] / np.pi
+    T = BIGGS["L"] / v
+    return ({**BIGGS_PARAMETERS, "v": v},
+            {"n_modes": n_modes, "t_end": T / 2, "t_eval": [0.0, T / 2], "rtol": 1e-9, "atol": 1e-13})
+
+
 def test_sprung_mass_static_limit():
     """v -> 0: midspan deflection with the mass at midspan -> static value.
 
@@ -374,18 +405,17 @@ def test_sprung_mass_static_limit():
     alpha = pi v / (omega_1 L) (free vibration started as the mass enters). That the sine
     series sums to P L^3 / 48 EI is checked here and through the moving-force reference above.
     """
-    L, EI, m = BIGGS["L"], BIGGS["EI"], BIGGS["m_per_length"]
+    L, EI = BIGGS["L"], BIGGS["EI"]
     P = BIGGS["Mv"] * G_ACC
     ws = static_midspan(P, L, EI)
     assert static_midspan_modal(P, L, EI, 1) / ws == pytest.approx(96 / np.pi**4, rel=1e-12)
     assert static_midspan_modal(P, L, EI, 3) / ws == pytest.approx(0.99770, abs=1e-5)
     assert static_midspan_modal(P, L, EI, 20) / ws == pytest.approx(1.0, abs=3e-5)
-    for n_modes, alpha in [(3, 4e-3), (1, 1e-3), (1, 2.5e-4)]:
-        v = alpha * omega1(L, EI, m) * L / np.pi
-        T = L / v
-        r = ref.moving_sprung_mass_reference(**dict(BIGGS, v=v), n_modes=n_modes, t_end=T / 2,
-                                             t_eval=np.array([0.0, T / 2]), rtol=1e-9,
-                                             atol=1e-13)
+    for n_modes, alpha in STATIC_LIMIT_CASES:
+        parameters, options = static_limit_case(n_modes, alpha)
+        r = ref.stored_sprung_mass_reference(static_limit_case_name(n_modes, alpha), parameters)
+        assert r["options"] == options
+        assert r["t"][-1] == pytest.approx(0.5 * L / parameters["v"], rel=1e-12)      # mass at midspan
         err = abs(r["midspan_w"][-1] / static_midspan_modal(P, L, EI, n_modes) - 1)
         assert err < alpha
     assert err < 1e-3
@@ -458,3 +488,30 @@ def test_sprung_mass_profile_on_stiff_beam_is_base_excitation():
 def test_sprung_mass_rejects_t_end_beyond_exit():
     with pytest.raises(ValueError):
         ref.moving_sprung_mass_reference(**BIGGS, n_modes=1, t_end=1.01 * BIGGS["L"] / BIGGS["v"])
+
+
+# =============================================================================================
+# (d) The stored references (tests/data/sprung_mass_references.npz)
+# =============================================================================================
+
+
+def test_stored_references_are_what_this_module_computes():
+    """The file tests/data/make_reference_solutions.py writes: its cheap case (the Biggs beam, 3
+    modes) recomputed here is the stored one; the 30-mode cases have the sizes the verification
+    uses; a case asked for with other inputs is refused."""
+    stored = ref.stored_sprung_mass_reference("cheap_biggs")
+    assert stored["parameters"] == pytest.approx(BIGGS_PARAMETERS, rel=1e-12)
+    again = ref.sprung_mass_case(stored["parameters"], stored["options"])
+    for key in ref.OUTPUT_KEYS:
+        assert stored[key].shape == again[key].shape == (stored["options"]["n_out"],)
+        assert np.max(np.abs(stored[key] - again[key])) <= 1e-9 * np.max(np.abs(again[key])), key
+    names = ["biggs_20", "biggs_40", "cheap_biggs", "sprung_mass_biggs", "sprung_mass_sinusoidal"]
+    names += [static_limit_case_name(n, a) for n, a in STATIC_LIMIT_CASES]
+    assert ref.stored_case_names() == sorted(names)
+    for name in ("sprung_mass_biggs", "sprung_mass_sinusoidal"):
+        case = ref.stored_sprung_mass_reference(name)
+        assert case["options"] == {"n_modes": 30, "n_out": 9001} and case["t"].shape == (9001,)
+        assert case["t"][0] == 0.0 and case["t"][-1] == pytest.approx(case["parameters"]["L"] / case["parameters"]["v"])
+    assert ref.stored_sprung_mass_reference("sprung_mass_sinusoidal")["parameters"]["amplitude_m"] > 0.0
+    with pytest.raises(ValueError, match="make_reference_solutions.py"):
+        ref.stored_sprung_mass_reference("cheap_biggs", {**stored["parameters"], "v": 30.0})

@@ -20,8 +20,12 @@ import math
 import random
 import time
 
+import pytest
+
 from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_contact.simulation import build_simulation, bundled_scenarios, check_scenario
+
+pytestmark = [pytest.mark.physics]
 
 N_CASES = 1000
 SEED = 17

@@ -23,6 +23,8 @@ from ttbi_studies.spec import SweepError, load_sweep
 
 from workspace import child_env
 
+pytestmark = [pytest.mark.physics]
+
 BASE = load_scenario_file(default_scenario_path())
 
 

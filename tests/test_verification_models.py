@@ -9,7 +9,7 @@ import copy
 import numpy as np
 import pytest
 
-from reference_solutions import (moving_force_deflection, moving_sprung_mass_reference,
+from reference_solutions import (moving_force_deflection, sprung_mass_parameters, stored_sprung_mass_reference,
                                  timoshenko_simply_supported_frequencies_hz)
 from ttbi_bridge.track_bridge_model import TrackBridgeModel
 from ttbi_bridge.track_bridge_scenario import parse_bridge, parse_sensors, parse_track
@@ -19,6 +19,8 @@ from ttbi_contact.multipoint import actual_centre_path, circle_sag_m
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 
+pytestmark = [pytest.mark.physics]
+
 
 def bundled(name):
     return load_scenario_file(resolve_scenario(name))
@@ -26,6 +28,18 @@ def bundled(name):
 
 def run(scenario):
     return run_simulation(build_simulation(scenario))
+
+
+@pytest.fixture(scope="module")
+def bundled_runs():
+    """name -> the in-process run of that bundled scenario, each run once for the module."""
+    runs = {}
+
+    def get(name):
+        if name not in runs:
+            runs[name] = run(bundled(name))
+        return runs[name]
+    return get
 
 
 # --- 1. Timoshenko beam natural frequencies ----------------------------------------------------
@@ -86,19 +100,14 @@ def test_moving_force_midspan_deflection_matches_series_solution(speed_kmh):
 # --- 3./4. Moving sprung mass, smooth and sinusoidal rail ---------------------------------------
 
 @pytest.mark.parametrize("name", ["sprung_mass_biggs", "sprung_mass_sinusoidal"])
-def test_sprung_mass_through_stm_matches_modal_reference(name):
+def test_sprung_mass_through_stm_matches_modal_reference(name, bundled_runs):
     sc = bundled(name)
-    res = run(sc)
-    v = sc["vehicle"]
-    br = sc["bridge"]
-    EI = br["youngs_modulus_Pa"] * br["second_moment_m4"]
-    m = br["area_m2"] * br["density_kg_per_m3"]
-    profile = None
-    if "irregularities" in sc:
-        wave = sc["irregularities"]["sinusoids"][0]
-        profile = lambda x: wave["amplitude_m"] * np.sin(2 * np.pi * np.asarray(x) / wave["wavelength_m"])  # noqa: E731
-    ref = moving_sprung_mass_reference(br["length_m"], EI, m, v["mass_kg"], v["stiffness_N_per_m"],
-                                       v["speed_kmh"] / 3.6, n_modes=30, profile=profile, n_out=9001)
+    res = bundled_runs(name)
+    # The modal reference (30 modes, 9001 output times) of this scenario's beam, mass, spring,
+    # speed and rail sinusoid, computed once (tests/data/make_reference_solutions.py); refused if
+    # the scenario no longer has the inputs it was computed for.
+    ref = stored_sprung_mass_reference(name, sprung_mass_parameters(sc))
+    assert ref["options"] == {"n_modes": 30, "n_out": 9001}
     t = res.histories["sample_t_s"]
     w_model = res.histories["bridge_disp_m"][:, 0]
     a_model = res.histories["body_acc_mps2"][:, 0]
@@ -109,10 +118,10 @@ def test_sprung_mass_through_stm_matches_modal_reference(name):
     assert np.max(np.abs(w_model - w_ref)) < 0.02 * np.max(np.abs(w_ref))
 
 
-def test_biggs_peak_deflection_is_the_published_order():
+def test_biggs_peak_deflection_is_the_published_order(bundled_runs):
     """Yang and Yau (1997) case: the dynamic peak (2.41 mm, the modal reference's too) exceeds
     the static Mv g L^3 / 48 EI = 2.21 mm by about 9 %."""
-    res = run(bundled("sprung_mass_biggs"))
+    res = bundled_runs("sprung_mass_biggs")
     peak = np.max(np.abs(res.histories["bridge_disp_m"][:, 0]))
     static = 5750 * 9.81 * 25.0 ** 3 / (48 * 2.87e9 * 2.90)
     assert 1.0 < peak / static < 1.1

@@ -15,6 +15,8 @@ from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 
+pytestmark = [pytest.mark.physics]
+
 PAPER_WHEEL_LOAD_N = 97.85e3
 
 
