@@ -204,13 +204,18 @@ def _triple_verdict(ours: list, paper: list) -> str:
     return "no"
 
 
+def _ours_and_verdict(r: dict, keys: tuple) -> tuple:
+    """Our values of the three ``keys`` (smooth, cavity, bulge) and their verdict against the paper's."""
+    ours = [r[k] for k in keys]
+    return ours, _triple_verdict(ours, [P[k] for k in keys])
+
+
 def judge_f14_force(r: dict, ablation: dict) -> dict:
     """Smooth / -0.8 mm / +0.8 mm largest wheel force at 100 km/h against 100 / 148 / 210 kN."""
     keys = ("fig14_force_smooth_N", "fig14_force_cavity_N", "fig14_force_bulge_N")
     if any(r.get(k) is None for k in keys):
         return NOT_RUN
-    ours = [r[k] for k in keys]
-    verdict = _triple_verdict(ours, [P[k] for k in keys])
+    ours, verdict = _ours_and_verdict(r, keys)
     match = [v for v, n in sorted(ablation.items())
              if all(n.get(k) is not None and rel_verdict(n[k], P[k]) == "yes" for k in keys[1:])]
     why = OPEN
@@ -225,8 +230,7 @@ def judge_f14_acc(r: dict) -> dict:
     keys = ("fig14_acc_smooth_mps2", "fig14_acc_cavity_mps2", "fig14_acc_bulge_mps2")
     if any(r.get(k) is None for k in keys):
         return NOT_RUN
-    ours = [r[k] for k in keys]
-    verdict = _triple_verdict(ours, [P[k] for k in keys])
+    ours, verdict = _ours_and_verdict(r, keys)
     why = OPEN
     bands = r.get("fig14_smooth_bands", {}).get("span_4_8")
     canc = r.get("cancellation_speeds_2_5m_kmh") or []

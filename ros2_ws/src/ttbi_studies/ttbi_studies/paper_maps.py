@@ -37,6 +37,11 @@ def _critical_axis(ax, crit: list) -> None:
     for c in crit:
         ax.axvline(c["speed_kmh"], color="w" if c["mode"] == 1 else "yellow", ls=":" if c["harmonic"] == 1 else "-.",
                    lw=1)
+    _critical_ticks(ax, crit)
+
+
+def _critical_ticks(ax, crit: list) -> None:
+    """The critical speeds as labelled ticks on a top axis."""
     top = ax.secondary_xaxis("top")
     top.set_xticks([c["speed_kmh"] for c in crit])
     top.set_xticklabels([crit_label(c) for c in crit], rotation=60, fontsize=7, ha="left")
@@ -71,9 +76,7 @@ def plot_figure11(g: dict, path: Path, crit: list, title: str) -> None:
         ax2.axvline(c["speed_kmh"], color="grey" if c["mode"] == 1 else "goldenrod",
                     ls=":" if c["harmonic"] == 1 else "-.", lw=0.8)
     if crit:
-        top = ax2.secondary_xaxis("top")
-        top.set_xticks([c["speed_kmh"] for c in crit])
-        top.set_xticklabels([crit_label(c) for c in crit], rotation=60, fontsize=7, ha="left")
+        _critical_ticks(ax2, crit)
     ax2.set_xlabel("train speed (km/h)")
     ax2.set_ylabel("max deck acceleration (m/s²)")
     ax2.grid(alpha=0.3)
@@ -111,22 +114,42 @@ def _mark_max(ax, x, y, fmt):
     ax.annotate(fmt.format(x=x[k], y=y[k]), (x[k], y[k]), textcoords="offset points", xytext=(8, 6), fontsize=8)
 
 
-def plot_figure13(d: dict, path: Path, title: str, radius_m: float = 0.45, follow_m: float | None = None) -> None:
-    """Max deck acceleration and wheel-rail force against the RSSI length (log axis), maxima marked."""
-    import matplotlib.pyplot as plt
-
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 4.8))
+def _size_curves(ax, ax2, d: dict) -> tuple:
+    """The curves of an RSSI size study (Figures 13 and 14): the max deck acceleration over the stations
+    and at midspan (left), the max wheel-rail force (right). Returns x (mm), acc (m/s^2), force (kN)."""
     x = np.array([r["value"] for r in d["rows"]]) * 1e3
     acc = np.array([r["acc_mps2"] for r in d["rows"]])
     force = np.array([r["force_N"] for r in d["rows"]]) / 1e3
     ax.plot(x, acc, "o-", label="max over the 7 stations")
     ax.plot(x, [r["acc_mid_mps2"] for r in d["rows"]], "s--", ms=4, label="midspan")
     ax2.plot(x, force, "o-", color="C3", label="ours")
+    return x, acc, force
+
+
+def _smooth_lines(ax, ax2, d: dict, label: str) -> None:
+    """The smooth rail's acceleration and force as horizontal lines, where the study has its run."""
+    if d.get("smooth") is not None:
+        ax.axhline(d["smooth"]["acc_mps2"], color="k", ls=":", label=label)
+        ax2.axhline(d["smooth"]["force_N"] / 1e3, color="k", ls=":", label=label)
+
+
+def _finish_size_figure(fig, ax, ax2, path: Path, suptitle: str) -> None:
+    ax.set_ylabel("max deck acceleration (m/s²)")
+    ax2.set_ylabel("max wheel-rail force (kN)")
+    fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_figure13(d: dict, path: Path, title: str, radius_m: float = 0.45, follow_m: float | None = None) -> None:
+    """Max deck acceleration and wheel-rail force against the RSSI length (log axis), maxima marked."""
+    import matplotlib.pyplot as plt
+
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 4.8))
+    x, acc, force = _size_curves(ax, ax2, d)
     _mark_max(ax, x, acc, "max {y:.3f} m/s² at {x:g} mm")
     _mark_max(ax2, x, force, "max {y:.1f} kN at {x:g} mm")
-    if d.get("smooth") is not None:
-        ax.axhline(d["smooth"]["acc_mps2"], color="k", ls=":", label="smooth rail")
-        ax2.axhline(d["smooth"]["force_N"] / 1e3, color="k", ls=":", label="smooth rail")
+    _smooth_lines(ax, ax2, d, "smooth rail")
     for a in (ax, ax2):
         a.axvline(radius_m * 1e3, color="grey", ls="--", lw=0.8, label="l = R = 450 mm")
         if follow_m:
@@ -135,11 +158,8 @@ def plot_figure13(d: dict, path: Path, title: str, radius_m: float = 0.45, follo
         a.set_xlabel("RSSI length (mm, log axis)")
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=7)
-    ax.set_ylabel("max deck acceleration (m/s²)")
-    ax2.set_ylabel("max wheel-rail force (kN)")
-    fig.suptitle(f"Fig. 13: RSSI length (0.5 mm deep cavity, midspan, 100 km/h); {title}", fontsize=10)
-    fig.tight_layout()
-    _save(fig, path)
+    _finish_size_figure(fig, ax, ax2, path,
+                        f"Fig. 13: RSSI length (0.5 mm deep cavity, midspan, 100 km/h); {title}")
 
 
 def plot_figure14(d: dict, path: Path, title: str) -> None:
@@ -149,17 +169,12 @@ def plot_figure14(d: dict, path: Path, title: str) -> None:
 
     P = ps.PAPER
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 4.8))
-    x = np.array([r["value"] for r in d["rows"]]) * 1e3
-    ax.plot(x, [r["acc_mps2"] for r in d["rows"]], "o-", label="max over the 7 stations")
-    ax.plot(x, [r["acc_mid_mps2"] for r in d["rows"]], "s--", ms=4, label="midspan")
-    ax2.plot(x, [r["force_N"] / 1e3 for r in d["rows"]], "o-", color="C3", label="ours")
+    _size_curves(ax, ax2, d)
     zero = [r for r in d["rows"] if abs(r["value"]) < 1e-12]
     if zero:
         ax.plot([0.0], [zero[0]["acc_mps2"]], "D", ms=9, mfc="none", mec="C2", label="A = 0 (an RSSI of height 0)")
         ax2.plot([0.0], [zero[0]["force_N"] / 1e3], "D", ms=9, mfc="none", mec="C2", label="A = 0 (an RSSI of height 0)")
-    if d.get("smooth") is not None:
-        ax.axhline(d["smooth"]["acc_mps2"], color="k", ls=":", label="smooth rail (no RSSI)")
-        ax2.axhline(d["smooth"]["force_N"] / 1e3, color="k", ls=":", label="smooth rail (no RSSI)")
+    _smooth_lines(ax, ax2, d, "smooth rail (no RSSI)")
     amps = [-0.8, 0.0, 0.8]
     ax.plot(amps, [P["fig14_acc_cavity_mps2"], P["fig14_acc_smooth_mps2"], P["fig14_acc_bulge_mps2"]], "k*", ms=11,
             label="paper")
@@ -169,8 +184,4 @@ def plot_figure14(d: dict, path: Path, title: str) -> None:
         a.set_xlabel("RSSI amplitude (mm; cavity < 0 < bulge)")
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
-    ax.set_ylabel("max deck acceleration (m/s²)")
-    ax2.set_ylabel("max wheel-rail force (kN)")
-    fig.suptitle(f"Fig. 14: RSSI amplitude (60 mm long, midspan, 100 km/h); {title}", fontsize=10)
-    fig.tight_layout()
-    _save(fig, path)
+    _finish_size_figure(fig, ax, ax2, path, f"Fig. 14: RSSI amplitude (60 mm long, midspan, 100 km/h); {title}")

@@ -228,7 +228,24 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
     inside a file (``base``, ``output``) are relative to the file's folder; for a dict, to the
     current folder. With ``validate`` (default) every case's scenario goes through
     ``check_scenario``; any refusal raises SweepError naming the case and the parameter.
+
+    The sections are checked in this order, so the first problem found is always the same one:
+    the keys, name and description, ``base``, ``set``, ``parameters`` and ``cases``, ``outputs``
+    and ``output``, then every case built and checked.
     """
+    doc, folder, stem = _sweep_document(source)
+    sweep_name, description = _name_and_description(doc, name or doc.get("name") or stem)
+    base_name, base_path, base = _base_scenario(doc, folder)
+    fixed, scenario0 = _fixed_values(doc, base)
+    raw_cases = _raw_cases(doc, base, fixed)
+    out_dir, extra = _outputs(doc, output, folder, sweep_name)
+    cases, paths_seen = _build_cases(raw_cases, scenario0, fixed, base, validate)
+    return Sweep(sweep_name, description, base_name, Path(base_path), dict(fixed), paths_seen, cases,
+                 out_dir, extra, doc)
+
+
+def _sweep_document(source: str | Path | Mapping) -> tuple:
+    """(document, folder of relative paths, default name) of a sweep file or dict; its keys checked."""
     if isinstance(source, Mapping):
         doc, folder, stem = dict(source), Path.cwd(), "sweep"
     else:
@@ -236,10 +253,11 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
     for key in doc:
         if key not in SWEEP_KEYS:
             raise SweepError(str(key), doc[key], f"unknown key in a sweep file; allowed keys are {list(SWEEP_KEYS)}")
+    return doc, folder, stem
 
-    sweep_name, description = _name_and_description(doc, name or doc.get("name") or stem)
 
-    # base scenario
+def _base_scenario(doc: Mapping, folder: Path) -> tuple:
+    """(the ``base`` value, its scenario file, the loaded scenario) of a sweep document."""
     if "base" not in doc:
         raise SweepError("base", None, f"required: a bundled scenario name {sorted(bundled_scenarios())} "
                          "or a scenario YAML path")
@@ -253,8 +271,11 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
         base = load_scenario_file(base_path)
     except ScenarioError as exc:
         raise SweepError("base", base_name, exc.allowed) from None
+    return base_name, base_path, base
 
-    # fixed values
+
+def _fixed_values(doc: Mapping, base: dict) -> tuple:
+    """(the ``set`` section, the base scenario with those values set)."""
     fixed = doc.get("set") or {}
     if not isinstance(fixed, Mapping):
         raise SweepError("set", fixed, "expected a mapping of parameter path -> value")
@@ -266,8 +287,12 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
             scenario0 = set_path(scenario0, p, v)
         except PathError as exc:
             raise SweepError(f, v, f"unknown parameter path: {exc}") from None
+    return fixed, scenario0
 
-    # parameters (product) and explicit cases
+
+def _raw_cases(doc: Mapping, base: dict, fixed: Mapping) -> list:
+    """The cases as (fieldname prefix for errors, label or None, parameters): the product of the
+    ``parameters`` first, then the explicit ``cases`` rows."""
     params = doc.get("parameters") or {}
     if not isinstance(params, Mapping):
         raise SweepError("parameters", params, "expected a mapping of parameter path -> list of values or "
@@ -286,7 +311,7 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
         raise SweepError("parameters", params, "the sweep has no cases: give 'parameters' (non-empty) or "
                          "'cases' (a non-empty list)")
 
-    raw_cases = []       # (fieldname prefix for errors, label, parameters)
+    raw_cases = []
     n_product = math.prod(len(values) for _, values in axes) if axes else 0
     if n_product + len(rows) > MAX_CASES:
         raise SweepError("parameters" if n_product > MAX_CASES else "cases", f"{n_product + len(rows)} cases",
@@ -298,20 +323,28 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
         for combo in combos:
             raw_cases.append(("parameters", None, dict(combo)))
     for i, row in enumerate(rows):
-        f = f"cases[{i}]"
-        if not isinstance(row, Mapping):
-            raise SweepError(f, row, "expected a mapping parameter path -> value (and an optional label)")
-        row = dict(row)
-        label = row.pop("label", None)
-        if label is not None and not isinstance(label, str):
-            raise SweepError(f"{f}.label", label, "expected a string")
-        for p in row:
-            _check_path(p, f"{f}['{p}']", base)
-            if p in fixed:
-                raise SweepError(f"{f}['{p}']", row[p], f"'{p}' is also in 'set'; a path is either fixed or varied")
-        raw_cases.append((f, label, row))
+        raw_cases.append(_case_row(i, row, base, fixed))
+    return raw_cases
 
-    # output
+
+def _case_row(i: int, row: Any, base: dict, fixed: Mapping) -> tuple:
+    """One explicit row of ``cases`` as (fieldname prefix, label or None, parameters), checked."""
+    f = f"cases[{i}]"
+    if not isinstance(row, Mapping):
+        raise SweepError(f, row, "expected a mapping parameter path -> value (and an optional label)")
+    row = dict(row)
+    label = row.pop("label", None)
+    if label is not None and not isinstance(label, str):
+        raise SweepError(f"{f}.label", label, "expected a string")
+    for p in row:
+        _check_path(p, f"{f}['{p}']", base)
+        if p in fixed:
+            raise SweepError(f"{f}['{p}']", row[p], f"'{p}' is also in 'set'; a path is either fixed or varied")
+    return f, label, row
+
+
+def _outputs(doc: Mapping, output: str | Path | None, folder: Path, sweep_name: str) -> tuple:
+    """(output folder, the extra outputs besides the summary: 'histories' and/or 'bag')."""
     outputs = doc.get("outputs", "summary")
     kinds = [outputs] if isinstance(outputs, str) else outputs
     if not isinstance(kinds, list) or not kinds or any(k not in OUTPUT_KINDS for k in kinds):
@@ -326,8 +359,12 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
         out_dir = folder / doc["output"]
     else:
         out_dir = Path("output") / "sweeps" / sweep_name
+    return out_dir, extra
 
-    # build every case
+
+def _build_cases(raw_cases: list, scenario0: dict, fixed: Mapping, base: dict, validate: bool) -> tuple:
+    """(the Cases, the parameter paths in the order first seen): each case's scenario built from
+    ``scenario0``, checked (with ``validate``) and hashed; two cases with one scenario are refused."""
     cases, seen = [], {}
     paths_seen: list = []
     for index, (prefix, label, values) in enumerate(raw_cases):
@@ -348,9 +385,7 @@ def load_sweep(source: str | Path | Mapping, *, output: str | Path | None = None
                              f"case {index} has the same scenario as case {seen[digest]}: each case must differ")
         seen[digest] = index
         cases.append(Case(index, label or _label(values), values, scenario, digest))
-
-    return Sweep(sweep_name, description, base_name, Path(base_path), dict(fixed), paths_seen, cases,
-                 out_dir, extra, doc)
+    return cases, paths_seen
 
 
 def _validate_case(scenario: dict, index: int, prefix: str, values: Mapping, fixed: Mapping, base: dict) -> None:
@@ -369,13 +404,11 @@ def _validate_case(scenario: dict, index: int, prefix: str, values: Mapping, fix
                     if culprit is None or len(p) > len(culprit):
                         culprit, where = p, source
         what = f"case {index} ({_label(values)})"
+        # the sweep field: set['p'], parameters['p'] or cases[i]['p']
+        f = f"{where}['{culprit}']"
         if culprit is not None and "unknown key" in exc.allowed and not has_path(base, culprit):
-            f = f"set['{culprit}']" if where == "set" else (
-                f"parameters['{culprit}']" if where == "parameters" else f"{where}['{culprit}']")
             raise SweepError(f, culprit, f"unknown parameter path: the scenario check says {exc}") from None
         if culprit is not None:
-            f = f"set['{culprit}']" if where == "set" else (
-                f"parameters['{culprit}']" if where == "parameters" else f"{where}['{culprit}']")
             value = fixed[culprit] if where == "set" else values[culprit]
             raise SweepError(f, value, f"refused by the scenario check in {what}: {exc}") from None
         raise SweepError(f"{prefix}", dict(values),

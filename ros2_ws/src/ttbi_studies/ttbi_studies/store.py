@@ -48,25 +48,14 @@ PER_STATION = ("max_bridge_acc_mps2", "max_bridge_disp_m")
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that the file is either the old or the new content, whole."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    """Write ``text`` to ``path`` (UTF-8, line ends as given) so that the file is either the old or
+    the new content, whole."""
+    atomic_write_bytes(path, lambda f: f.write(text.encode("utf-8")))
 
 
 def atomic_write_bytes(path: Path, writer) -> None:
-    """Like atomic_write_text for binary content produced by ``writer(file_object)``."""
+    """Write what ``writer(file_object)`` writes to a binary file object to ``path``, atomically:
+    into a temporary file of the same folder, flushed to disk, then renamed over ``path``."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
