@@ -33,6 +33,8 @@ from ttbi_contact.simulation import build_simulation, check_scenario, resolve_sc
 
 from workspace import child_env
 
+pytestmark = [pytest.mark.physics]
+
 R = 0.45
 P0 = 97850.0
 

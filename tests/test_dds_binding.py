@@ -14,7 +14,11 @@ import sys
 from pathlib import Path
 
 
+import pytest
+
 from ros_processes import DomainIds, ros_env, wait_until
+
+pytestmark = [pytest.mark.ros]
 
 REPO = Path(__file__).resolve().parents[1]
 _DOMAINS = DomainIds()

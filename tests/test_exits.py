@@ -80,6 +80,7 @@ def start_twin(procs, tmp_path: Path, out: Path, pace: float = 0.1):
     return procs.start("twin", cmd, ros_env(domain))
 
 
+@pytest.mark.ros
 def test_a_coordinator_killed_with_sigkill_is_named_and_the_twin_exits_137(procs, tmp_path):
     out = tmp_path / "out"
     twin = start_twin(procs, tmp_path, out)
@@ -97,6 +98,7 @@ def test_a_coordinator_killed_with_sigkill_is_named_and_the_twin_exits_137(procs
         assert child_pid(twin.pid, f"ttbi_{'vehicle' if kind == 'vehicle' else 'bridge'}") is None
 
 
+@pytest.mark.ros
 def test_a_recorder_killed_mid_run_is_named_flagged_in_the_summary_and_its_bag_is_readable(procs, tmp_path):
     out = tmp_path / "out"
     twin = start_twin(procs, tmp_path, out)
@@ -135,6 +137,7 @@ def synthetic(procs, domain, samples: int, rate_hz: float = 2000.0):
                                   "--ack-timeout", "10"], ros_env(domain))
 
 
+@pytest.mark.ros
 def test_a_recorder_killed_with_sigkill_leaves_a_bag_every_reader_opens_with_all_it_flushed(procs, tmp_path):
     domain = _DOMAINS.fresh()
     bag = tmp_path / "bag"
@@ -156,6 +159,7 @@ def test_a_recorder_killed_with_sigkill_leaves_a_bag_every_reader_opens_with_all
         assert len(reference.get(topic, [])) >= n, topic
 
 
+@pytest.mark.ros
 def test_sigterm_loses_nothing_and_every_reader_agrees(procs, tmp_path):
     domain = _DOMAINS.fresh()
     bag = tmp_path / "bag"

@@ -18,6 +18,8 @@ from ttbi_bridge.track_bridge_scenario import parse_bridge, parse_sensors, parse
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 
+pytestmark = [pytest.mark.physics]
+
 
 def winkler_scenario():
     sc = load_scenario_file(resolve_scenario("paper_base_140kmh_smooth"))

@@ -11,6 +11,8 @@ from ttbi_common.scenario import ScenarioError
 from ttbi_contact.irregularity import (PSD_NAMES, PSD_VALID_WAVELENGTH_M, RSSI, RailProfile, RandomProfile,
                                        band_variance_m2, psd, rail_profile_from_scenario)
 
+pytestmark = [pytest.mark.physics]
+
 A = -1.5e-3       # paper base case: 60 mm long, 1.5 mm deep cavity
 L = 0.060
 X0 = 4.0

@@ -15,6 +15,8 @@ import pytest
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import load_simulation
 
+pytestmark = [pytest.mark.physics]
+
 
 @pytest.fixture(scope="module")
 def sim_in_motion():

@@ -25,6 +25,8 @@ from ttbi_twin.twin import node_command
 
 from ros_processes import DomainIds, ros_env
 
+pytestmark = [pytest.mark.ros]
+
 _DOMAINS = DomainIds(100, 20)
 fresh_domain = _DOMAINS.fresh
 
@@ -96,6 +98,7 @@ def test_twin_matches_in_process_runner_for_the_sprung_mass_benchmark(procs, tmp
     assert_parity(out, in_process("sprung_mass_biggs"))
 
 
+@pytest.mark.slow
 def test_twin_matches_in_process_runner_for_the_default_scenario(procs, tmp_path):
     out = tmp_path / "out"
     nodes = start_twin(procs, scenario_path(None), fresh_domain(), out)

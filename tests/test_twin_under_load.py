@@ -31,6 +31,8 @@ from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ros_processes import DomainIds, ros_env
 from test_twin import RUN_TIMEOUT_S, assert_parity, in_process, scenario_path, start_twin, wait_for_line
 
+pytestmark = [pytest.mark.ros]
+
 _DOMAINS = DomainIds(100, 20)
 
 
@@ -60,6 +62,7 @@ def short_default_scenario(tmp_path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_twin_completes_beside_two_cpu_hogs_with_nodes_compiling_their_kernels(procs, cpu_hogs, tmp_path):
     scenario = short_default_scenario(tmp_path)
     reference = run_simulation(build_simulation(load_scenario_file(scenario)))
