@@ -43,8 +43,9 @@ def env() -> dict:
 
 
 def tool(name: str, *args) -> subprocess.CompletedProcess:
+    # a deadline against a hang, not a speed limit: with plots, a run took over 120 s at load 14
     return subprocess.run([sys.executable, "-m", f"ttbi_record.{name}", *map(str, args)], env=env(),
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=900)
 
 
 def sine(amplitude: float, f_hz: float, n: int = N) -> np.ndarray:
