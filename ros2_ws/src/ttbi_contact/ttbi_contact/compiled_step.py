@@ -1,7 +1,8 @@
 """One STM step of this process's own subsystems as a single compiled call (paper section 3.1).
 
 :meth:`ttbi_contact.stm.StaggeredTimeMarching.step` reaches the vehicle and the track-bridge
-through their methods, so that either can be a proxy for a ROS 2 node. When both are the models
+through their methods (ttbi_contact.step_paths.MethodPath), so that either can be a proxy for a
+ROS 2 node. When both are the models
 of this process (ttbi_vehicle.VehicleModel, ttbi_bridge.TrackBridgeModel), the step runs here
 instead, as one numba function: its arithmetic is a few hundred microseconds, and the two dozen
 Python calls between its parts cost about as much again (BENCHMARKS.md). It calls the kernels
@@ -10,7 +11,7 @@ that the methods call, in the same order, so the two paths give the same numbers
 
 0. the wheel positions, detection zones (contact_model.zone_tables) and irregularity at their
    samples (irregularity.rail_profile_heights), as the step's start in
-   StaggeredTimeMarching.step;
+   StaggeredTimeMarching.step (this is step_paths.CompiledPath);
 1. the rail interface under the detection zones and contact points
    (ttbi_bridge.rail_interface.interface_tables) and its loads under the predicted forces
    (add_point_loads), as TrackBridgeModel.rail_interface and RailInterface.load_vector;
