@@ -17,11 +17,7 @@ import json
 import subprocess
 import sys
 
-import pytest
-
 from workspace import child_env
-
-pytestmark = [pytest.mark.physics]
 
 STEP_OTHER_SCENARIOS = r"""
 import json

@@ -18,8 +18,6 @@ from ttbi_contact.simulation import build_simulation, resolve_scenario
 
 from workspace import child_env
 
-pytestmark = [pytest.mark.physics]
-
 REPO = Path(__file__).resolve().parents[1]
 
 SUMMARY_KEYS = ["static_wheel_load_N", "max_wheel_rail_force_N", "min_wheel_rail_force_N", "max_bridge_acc_mps2",

@@ -29,8 +29,6 @@ from ttbi_studies.store import read_table
 
 from workspace import child_env
 
-pytestmark = [pytest.mark.physics]
-
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.exit_length_m": 30.0,
          "run.duration_s": 0.45}
@@ -310,6 +308,7 @@ def _csv_rows(path: Path) -> list:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.physics
 @pytest.mark.slow
 def test_reproduce_paper_quick(tmp_path, capsys):
     """Every figure and report section of the reproduction, on the quick subset of both bridge families."""
