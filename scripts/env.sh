@@ -3,6 +3,8 @@
 # default ROS_DOMAIN_ID. Safe for callers running with `set -u` (and `set -e`).
 
 _ttbi_repo_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# The caller's discovery range before this file sets LOCALHOST (ttbi_keep_caller_range restores it).
+TTBI_CALLER_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 
 # The venv's activate script and colcon's setup.bash are not written for `set -u`:
 # switch nounset off while sourcing them and restore the caller's setting afterwards.
@@ -50,6 +52,25 @@ ttbi_dds_profile() {
     fi
 }
 ttbi_dds_profile
+
+# ttbi_keep_caller_range: for the tools that may talk to other hosts (record, play, analyse, a
+# single node): DDS discovery as the caller had set it before sourcing this file (LOCALHOST if
+# unset), with the Fast DDS profile to match.
+ttbi_keep_caller_range() {
+    export ROS_AUTOMATIC_DISCOVERY_RANGE="$TTBI_CALLER_DISCOVERY_RANGE"
+    ttbi_dds_profile
+}
+
+# ttbi_use_work_tree MODULE: if MODULE does not import from the colcon install (a package added
+# since the last scripts/setup.sh), put every workspace package's source folder on PYTHONPATH.
+ttbi_use_work_tree() {
+    local pkg
+    python -c "import $1" 2>/dev/null && return 0
+    for pkg in "$TTBI_REPO_ROOT"/ros2_ws/src/*/; do
+        [ -f "$pkg/setup.py" ] && PYTHONPATH="${pkg%/}${PYTHONPATH:+:$PYTHONPATH}"
+    done
+    export PYTHONPATH
+}
 export TTBI_REPO_ROOT="$_ttbi_repo_root"
 # Compiled kernels (numba) are cached here, once per machine, for every process of the project.
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$_ttbi_repo_root/.venv/numba-cache}"

@@ -6,13 +6,8 @@
 # (scripts/env.sh defaults it to 42, as the twin's scripts do).
 set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-_range="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # shellcheck disable=SC1091
 source "$REPO_ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE="$_range"
-ttbi_dds_profile
-# ttbi_record from the work tree when the colcon install does not have it (yet)
-if ! python -c "import ttbi_record" 2>/dev/null; then
-    export PYTHONPATH="$REPO_ROOT/ros2_ws/src/ttbi_record${PYTHONPATH:+:$PYTHONPATH}"
-fi
+ttbi_keep_caller_range
+ttbi_use_work_tree ttbi_record
 exec python -m ttbi_record.player "$@"

@@ -19,11 +19,9 @@ case "$kind" in
 esac
 [ -f "$scenario" ] || { echo "$0: scenario file '$scenario' not found" >&2; exit 2; }
 scenario="$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")"
-_range="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # shellcheck disable=SC1091
 source "$REPO_ROOT/scripts/env.sh"
-export ROS_AUTOMATIC_DISCOVERY_RANGE="$_range"
-ttbi_dds_profile
+ttbi_keep_caller_range
 extra=()
 for arg in "$@"; do extra+=("$arg"); done
 exec python -m "$module" --ros-args -p "scenario:=$scenario" "${extra[@]}"

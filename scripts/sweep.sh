@@ -7,11 +7,5 @@ set -euo pipefail
 REPO_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 # shellcheck disable=SC1091
 source "$REPO_ROOT/scripts/env.sh"
-# Before the workspace has been rebuilt with ttbi_studies, use the package from the source tree.
-if ! python -c 'import ttbi_studies' 2>/dev/null; then
-    for pkg in "$REPO_ROOT"/ros2_ws/src/*/; do
-        [ -f "$pkg/setup.py" ] && PYTHONPATH="${pkg%/}${PYTHONPATH:+:$PYTHONPATH}"
-    done
-    export PYTHONPATH
-fi
+ttbi_use_work_tree ttbi_studies
 exec python -m ttbi_studies.sweep "$@"
