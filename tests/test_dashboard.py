@@ -27,6 +27,7 @@ import pytest
 from ttbi_dashboard import dashboard_command
 from ttbi_io.cdr import decode_imu_z
 
+from foxglove_frames import read_frame
 from ros_processes import DomainIds, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -405,23 +406,19 @@ async def _foxglove_client(port, want_topic, timeout_s=60.0, resubscribe_s=3.0):
             await conn.write_message(json.dumps({"op": "subscribe", "subscriptions": [
                 {"id": subscription_ids[-1], "channelId": channels[want_topic]["id"]}]}))
             last_subscribe = time.monotonic()
-        try:
-            msg = await asyncio.wait_for(conn.read_message(), 0.5)
-        except asyncio.TimeoutError:
-            continue
-        if msg is None:
+        frame = await read_frame(conn)
+        if frame is None:
             break
-        if isinstance(msg, str):
-            m = json.loads(msg)
+        if frame[0] == "json":
+            m = frame[1]
             if m["op"] == "serverInfo":
                 server_info = m
             elif m["op"] == "advertise":
                 channels.update({c["topic"]: c for c in m["channels"]})
-        elif msg[0] == 0x01:                          # messageData: opcode, subscription id, log time, payload
-            sub_id = int.from_bytes(msg[1:5], "little")
-            log_time = int.from_bytes(msg[5:13], "little")
+        elif frame[0] == "data":
+            _, sub_id, log_time, data = frame
             if sub_id in subscription_ids:
-                payload = (log_time, msg[13:])
+                payload = (log_time, data)
     conn.close()
     return selected, server_info, channels, payload
 

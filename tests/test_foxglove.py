@@ -24,6 +24,7 @@ from ttbi_io.bag_reader import open_bag
 from ttbi_io.msg_definitions import message_class
 
 from inprocess_bag import short_run
+from foxglove_frames import read_frame
 from ros_processes import DomainIds, ros_env
 
 _DOMAINS = DomainIds(230, 2)
@@ -58,20 +59,16 @@ async def _collect(port, want, timeout_s=300.0):
                 asked[topic] = time.monotonic()
                 await conn.write_message(json.dumps({"op": "subscribe", "subscriptions": [
                     {"id": sid, "channelId": channels[topic]["id"]}]}))
-        try:
-            msg = await asyncio.wait_for(conn.read_message(), 0.5)
-        except asyncio.TimeoutError:
-            continue
-        if msg is None:
+        frame = await read_frame(conn)
+        if frame is None:
             break
-        if isinstance(msg, str):
-            m = json.loads(msg)
-            if m["op"] == "advertise":
-                channels.update({c["topic"]: c for c in m["channels"]})
-        elif msg[0] == 0x01:                         # messageData: opcode, subscription id, log time, payload
-            topic = subs.get(int.from_bytes(msg[1:5], "little"))
+        if frame[0] == "json" and frame[1]["op"] == "advertise":
+            channels.update({c["topic"]: c for c in frame[1]["channels"]})
+        elif frame[0] == "data":
+            _, sub_id, log_time, data = frame
+            topic = subs.get(sub_id)
             if topic is not None and topic not in got:
-                got[topic] = (int.from_bytes(msg[5:13], "little"), bytes(msg[13:]))
+                got[topic] = (log_time, data)
     conn.close()
     return selected, channels, got
 
