@@ -22,17 +22,16 @@ import time
 
 import rclpy
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 from sensor_msgs.msg import Imu
 from std_msgs.msg import String
 
 from ttbi_common.scenario import ScenarioError
+from ttbi_io.constants import IMU_TYPE, sensor_qos
 
 from . import inspect as inspect_cli
 from . import twin_runs
 from .measurement import ACCEL_PREFIX, from_series, scenario_positions, station_position_from_name
 
-IMU_TYPE = "sensor_msgs/msg/Imu"
 
 
 class InspectNode(Node):
@@ -48,7 +47,8 @@ class InspectNode(Node):
         self.refine = bool(self.get_parameter("refine").value)
         self.idle_s = float(self.get_parameter("idle_s").value)
         self.pub = self.create_publisher(String, str(self.get_parameter("output_topic").value), 10)
-        self.qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+        # the sensor QoS, volatile: matches the twin's transient-local publishers and a player's volatile ones
+        self.qos = sensor_qos(durability="volatile")
         self.subs = {}
         self.series = {}             # station -> ([t_s], [acc_mps2])
         self.last_wall = None

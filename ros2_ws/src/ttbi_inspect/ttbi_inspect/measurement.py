@@ -17,12 +17,12 @@ import numpy as np
 
 from ttbi_common.scenario import ScenarioError
 from ttbi_io.bag_reader import BagReadError, open_bag
-from ttbi_io.constants import accel_topic, displacement_topic
+from ttbi_io.constants import ACCEL_TOPIC_PREFIX, IMU_TYPE, accel_topic, displacement_topic
 from ttbi_record.decode import vector_series
 
 from .detect import MIN_SAMPLE_RATE_HZ
 
-ACCEL_PREFIX = "/ttbi/bridge/accel/"
+ACCEL_PREFIX = ACCEL_TOPIC_PREFIX        # /ttbi/bridge/accel/<station>
 
 
 @dataclass
@@ -68,7 +68,7 @@ def read_bag(path: str, scenario: dict | None = None, span_m: float | None = Non
     except BagReadError as exc:
         raise ScenarioError("bag", str(path), f"a readable rosbag2/MCAP bag ({exc})") from None
     topics = sorted(t for t, info in bag.topics.items()
-                    if t.startswith(ACCEL_PREFIX) and info.type == "sensor_msgs/msg/Imu" and info.count > 0)
+                    if t.startswith(ACCEL_PREFIX) and info.type == IMU_TYPE and info.count > 0)
     if not topics:
         raise ScenarioError("bag", f"{path} with topics {sorted(bag.topics)}",
                             f"deck accelerometer topics {ACCEL_PREFIX}<station> (sensor_msgs/Imu) with messages")
