@@ -52,9 +52,7 @@ def typestore():
     return store
 
 
-# --------------------------------------------------------------------------------------------
-# random values
-# --------------------------------------------------------------------------------------------
+# --- random values ---
 
 _SPECIAL = [0.0, -0.0, 1.0, -1.0, 1e300, -1e300, 5e-324, -2.5e-310, 1.7976931348623157e308,
             math.inf, -math.inf, math.nan, 123456789.125, -9.81]
@@ -120,9 +118,7 @@ def header(sec: int, nanosec: int, frame_id: str) -> dict:
     return {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}
 
 
-# --------------------------------------------------------------------------------------------
-# message builders: (fast bytes, the equivalent dict)
-# --------------------------------------------------------------------------------------------
+# --- message builders: (fast bytes, the equivalent dict) ---
 
 def clock_case(rng):
     sec, nsec = rand_stamp(rng)
@@ -231,9 +227,7 @@ CASES = {
 }
 
 
-# --------------------------------------------------------------------------------------------
-# byte-for-byte equality with the dynamic encoder
-# --------------------------------------------------------------------------------------------
+# --- byte-for-byte equality with the dynamic encoder ---
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_randomized_messages_equal_dynamic_encoder(name, typestore):
@@ -322,9 +316,7 @@ class _BytesOut:
         return b"".join(self.chunks)
 
 
-# --------------------------------------------------------------------------------------------
-# errors: what the dynamic encoder refuses is refused
-# --------------------------------------------------------------------------------------------
+# --- errors: what the dynamic encoder refuses is refused ---
 
 @pytest.mark.parametrize("sec, nanosec", [(2**31, 0), (-2**31 - 1, 0), (0, -1), (0, 2**32)])
 def test_stamp_out_of_range(sec, nanosec):
@@ -364,9 +356,7 @@ def test_bad_shapes_are_refused():
         cdr.encode_interface_force(0, 0, "f", 0.0, np.zeros((2, 2)), [])
 
 
-# --------------------------------------------------------------------------------------------
-# decoding with rosbags
-# --------------------------------------------------------------------------------------------
+# --- decoding with rosbags ---
 
 def test_rosbags_decodes_every_message(typestore):
     c = typestore.deserialize_cdr(cdr.encode_clock(-3, 999_999_999), CLOCK)
@@ -427,9 +417,7 @@ def test_rosbags_decodes_every_message(typestore):
         assert wheel.in_contact is bool(touch[k])
 
 
-# --------------------------------------------------------------------------------------------
-# decoders: what our encoders and rosbags (little and big endian) write, read back
-# --------------------------------------------------------------------------------------------
+# --- decoders: what our encoders and rosbags (little and big endian) write, read back ---
 
 def _stamp_s(message: dict) -> float:
     stamp = (message.get("header") or {}).get("stamp") or message.get("clock")
@@ -532,9 +520,7 @@ def test_decoders_refuse_cut_bytes_with_cdr_error(cut):
                                      errors="strict")
 
 
-# --------------------------------------------------------------------------------------------
-# a real bag: write_serialized, read back with mcap_ros2
-# --------------------------------------------------------------------------------------------
+# --- a real bag: write_serialized, read back with mcap_ros2 ---
 
 def _read_back(folder):
     with warnings.catch_warnings():
