@@ -505,6 +505,32 @@ def test_flush_makes_the_file_whole_and_says_whether_anything_was_new(tmp_path: 
     assert writer.flush() is False and len(_mcap_messages(folder)) == 6
 
 
+def test_metadata_written_between_checkpoints_counts_only_what_the_file_holds(tmp_path: Path):
+    """A topic added, or custom data set, between two flushes rewrites metadata.yaml at once. Its
+    counts must be those of the messages already in the file: a recorder killed before its next
+    flush otherwise leaves a metadata.yaml that claims messages no reader finds."""
+    folder = tmp_path / "between"
+    writer = Rosbag2Writer(folder, crash_safe=True)
+    writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    for k in range(4):                                   # in the open chunk, not yet flushed
+        writer.write_serialized("/clock", _clock_bytes(k * 1000), k * 1000)
+    writer.add_topic("/clock2", "rosgraph_msgs/msg/Clock")
+    writer.write_serialized("/clock2", _clock_bytes(5000), 5000)   # metadata.yaml rewritten first
+    writer.set_custom_data({"scenario": "x"})
+
+    def counts():
+        info = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+
+    in_file = {"/clock": 0, "/clock2": 0}
+    for topic, _, _ in _mcap_messages(folder):
+        in_file[topic] += 1
+    claimed = counts()                                   # what a kill here would leave behind
+    assert claimed == in_file and claimed["/clock"] == 4, (claimed, in_file)
+    writer.close()
+    assert counts() == {"/clock": 4, "/clock2": 1}
+
+
 def test_mcap_writer_internals_used_for_checkpoints_are_still_there_and_live(monkeypatch):
     """ttbi_io.mcap_checkpoint.writer_state is the only reader of mcap Writer internals: this test
     fails, naming what changed, if an mcap release renames them or stops updating them in place

@@ -399,7 +399,7 @@ class Rosbag2Writer:
         if self._metadata_stale:
             # Topics declared since the last metadata.yaml: list them before their first
             # message, so that a bag cut short still names every topic it holds.
-            self._write_metadata()
+            self._write_committed_metadata()
         log_time = _time_ns(log_time_ns, "log_time_ns")
         publish_time = log_time if publish_time_ns is None else _time_ns(publish_time_ns,
                                                                          "publish_time_ns")
@@ -438,7 +438,7 @@ class Rosbag2Writer:
         next metadata.yaml (at once here)."""
         self._check_open()
         self._custom_data.update(custom_data_strings(values))
-        self._write_metadata()
+        self._write_committed_metadata()
 
     def message_counts(self) -> dict[str, int]:
         """Messages written so far, per topic (in the order the topics were added)."""
@@ -518,6 +518,16 @@ class Rosbag2Writer:
     def _write_metadata(self) -> None:
         self._metadata_stale = False
         write_metadata_file(self.metadata_path, self._bag_information())
+
+    def _write_committed_metadata(self) -> None:
+        """metadata.yaml between checkpoints. With ``crash_safe`` through :meth:`checkpoint`, so
+        that its counts never run ahead of the messages in the file: counts that included the
+        open chunk's messages would claim more than a reader finds in a bag killed before the
+        next checkpoint."""
+        if self.crash_safe:
+            self.checkpoint()
+        else:
+            self._write_metadata()
 
 
 def _time_ns(value: Any, what: str) -> int:
