@@ -177,6 +177,18 @@ def calibration_lines(results: dict) -> list:
     return L
 
 
+def _grid_speeds(results: dict) -> dict:
+    """family -> the grid speeds the run used (results.json; older results: the families' defaults)."""
+    return results.get("grid_speeds_kmh") or {f.key: f.grid_speeds_full for f in ps.FAMILIES.values()
+                                                if f.key in results.get("families", {})}
+
+
+def _speeds_text(speeds) -> str:
+    if isinstance(speeds, dict):
+        return f"{speeds['start']}-{speeds['stop']} km/h in steps of {speeds['step']}"
+    return ", ".join(f"{v:g}" for v in speeds) + " km/h"
+
+
 def run_lines(sweeps: dict, run_info: dict) -> list:
     L = ["## Run", "", "| study | cases | done | failed | folder |", "|---|---|---|---|---|"]
     for study, sw in sweeps.items():
@@ -207,9 +219,9 @@ def write_report(out: Path, results: dict, quick: bool, sweeps: dict, fig_files:
           "Both: 16 m simply supported span, ballasted track, three 10-DOF cars (97.85 kN wheel load), R = 0.45 m. "
           "Max deck acceleration: the largest |a| over the seven 1/8-point sensors; wheel-rail forces are total "
           "contact forces (static load included). Grid speeds: "
-          + "; ".join(f"{f.key} {f.grid_speeds_full['start']}-{f.grid_speeds_full['stop']} km/h in steps of "
-                      f"{f.grid_speeds_full['step']}" for f in ps.FAMILIES.values() if f.key in results.get("families", {}))
-          + " (the calibrated family's coarser step keeps the whole reproduction within 15 minutes on 2 cores).", ""]
+          + "; ".join(f"{key} {_speeds_text(speeds)}" for key, speeds in _grid_speeds(results).items())
+          + " (20 km/h steps keep the whole reproduction within 15 minutes on 2 cores; --paper-grid runs the "
+          "light family at the paper's 10 km/h steps).", ""]
     L += findings_lines(results)
     L += ablation_lines(results)
     L += frequency_lines(results)

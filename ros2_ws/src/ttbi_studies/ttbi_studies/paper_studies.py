@@ -27,10 +27,12 @@ Contact variants (``VARIANTS``): (a) multi-point nonlinear Hertz with separation
 input profile, single-point contact; (d) (a)'s contact force low-pass filtered at 500 Hz and 1 kHz,
 read from (a)'s own runs (the filter changes only what is reported).
 
-Budget (``scripts/reproduce_paper.sh``, 2 workers, under 15 minutes): the light family's grid in
-full (17 speeds, 153 + 17 cases) and Figure 13 with 14 lengths; the calibrated family's grid at
-20 km/h steps (9 speeds, 81 + 9) and Figure 13 with 9 lengths; the ablation's amplitude sweep at
-0.4 mm steps. About 1500 s of CPU in all (2 to 7 s a case).
+Budget (``scripts/reproduce_paper.sh``, 2 workers, under 15 minutes): both families' grids at
+20 km/h steps (9 speeds x 9 places, 81 + 9 cases each); Figure 13 with 14 / 9 lengths; Figure 14
+at 0.2 mm steps; the ablation's amplitude sweep at 0.4 mm steps. ``paper_grid=True``
+(``--paper-grid``) runs the light family's grid at the paper's 10 km/h steps instead (its 153
+cases, about 5 minutes more on 2 cores). A case of the 3-car model takes 1 to 15 s of CPU: the
+run lasts longer at low speed.
 
 ``quick=True``: a coarse subset on a short model (1 car, 30 m of track before and after the
 bridge), for tests and a first look: every study is there, with few cases.
@@ -61,7 +63,7 @@ class Family:
 FAMILIES = {
     "light": Family("light", "paper_base_140kmh_rssi_quarter",
                     "light deck (today's bundled model, 10 t/m per rail)",
-                    {"start": 40, "stop": 200, "step": 10}, "",
+                    {"start": 40, "stop": 200, "step": 20}, "",
                     (0.04, 0.05, 0.06, 0.07, 0.08, 0.09, 0.10, 0.12, 0.15, 0.20, 0.30, 0.45, 0.60, 1.00)),
     "calibrated": Family("calibrated", "paper_calibrated_140kmh_rssi_quarter",
                          "calibrated deck (smooth 100 km/h peak near the paper's 0.05 m/s²)",
@@ -79,7 +81,9 @@ LOWPASS_HZ = (500.0, 1000.0)
 LOWPASS_KEY = "contact.reported_force_lowpass_Hz"
 LOWPASS_SUMMARY_KEY = "max_wheel_rail_force_lowpass_N"
 
-AMPLITUDES_FULL_M = {"start": -0.0008, "stop": 0.0008, "step": 0.0001}
+AMPLITUDES_FULL_M = {"start": -0.0008, "stop": 0.0008, "step": 0.0002}
+PAPER_GRID_SPEEDS_KMH = {"start": 40, "stop": 200, "step": 10}
+"""The paper's grid speeds: with the nine 1/8 points, its 153 cases (``paper_grid=True``, light family)."""
 AMPLITUDES_ABLATION_M = {"start": -0.0008, "stop": 0.0008, "step": 0.0004}
 MODES180_PLACES_M = [4.0, 8.0, 12.0]
 
@@ -109,10 +113,17 @@ def _fig14(base, extra, amplitudes, outputs="histories"):
             "cases": [{"label": "smooth", **SMOOTH}], "outputs": outputs}
 
 
-def family_sweeps(family: Family, quick: bool = False) -> dict:
+def grid_speeds(family: Family, quick: bool = False, paper_grid: bool = False):
+    """The grid's speeds (km/h; a list, or a start/stop/step range) of one family."""
+    if quick:
+        return SPEEDS_QUICK
+    return PAPER_GRID_SPEEDS_KMH if paper_grid and family.key == "light" else family.grid_speeds_full
+
+
+def family_sweeps(family: Family, quick: bool = False, paper_grid: bool = False) -> dict:
     """study -> sweep document (ttbi_studies.spec format) of one bridge family; ``output`` left to the caller."""
     extra = dict(QUICK_SET) if quick else {}
-    speeds = SPEEDS_QUICK if quick else family.grid_speeds_full
+    speeds = grid_speeds(family, quick, paper_grid)
     places = EIGHTHS_QUICK_M if quick else EIGHTHS_M
     base = family.base
     return {
@@ -171,7 +182,7 @@ def validation_sweep() -> dict:
             "outputs": "histories"}
 
 
-def paper_sweeps(quick: bool = False, families=None) -> dict:
+def paper_sweeps(quick: bool = False, families=None, paper_grid: bool = False) -> dict:
     """study key -> sweep document for the given families (default all) and the validation cases.
 
     Keys: ``<prefix><study>`` per family (light: ``fig09``, ``grid``, ...; calibrated:
@@ -179,7 +190,7 @@ def paper_sweeps(quick: bool = False, families=None) -> dict:
     each document's ``name`` is ``paper_<key>``."""
     docs = {}
     for fam in (families if families is not None else FAMILIES.values()):
-        for study, doc in family_sweeps(fam, quick).items():
+        for study, doc in family_sweeps(fam, quick, paper_grid).items():
             docs[f"{fam.prefix}{study}"] = doc
         for v, doc in ablation_sweeps(fam, quick).items():
             docs[f"{fam.prefix}ablation_{v}"] = doc

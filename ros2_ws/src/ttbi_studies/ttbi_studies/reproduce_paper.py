@@ -72,10 +72,10 @@ def figure_names(families) -> dict:
     return out
 
 
-def build_sweeps(output: Path, quick: bool, families) -> dict:
+def build_sweeps(output: Path, quick: bool, families, paper_grid: bool = False) -> dict:
     """study key -> validated Sweep writing into output/studies/<sweep name>."""
     from .calibration import calibration_sweep
-    docs = ps.paper_sweeps(quick, families)
+    docs = ps.paper_sweeps(quick, families, paper_grid)
     docs["calibration"] = calibration_sweep(quick)
     order = sorted(docs, key=lambda k: next(i for i, s in enumerate(RUN_ORDER) if k.endswith(s)))
     return {key: load_sweep(docs[key], output=output / "studies" / docs[key]["name"]) for key in order}
@@ -184,6 +184,8 @@ def _parse(argv):
                                 "two bridge families with a contact-model ablation, and write a report.")
     p.add_argument("--output", "-o", required=True, help="output folder (a rerun into it skips finished cases)")
     p.add_argument("--quick", action="store_true", help="coarse subset on a one-car model (for tests)")
+    p.add_argument("--paper-grid", action="store_true",
+                   help="the light family's grid at the paper's 10 km/h steps (153 cases; about 5 min more)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", "-n", type=int, help="local worker processes (default: CPUs available)")
     where.add_argument("--scheduler", help="address of a running Dask scheduler")
@@ -223,7 +225,7 @@ def main(argv=None) -> int:
     t0, wall0, load_before = _dt.datetime.now(), time.monotonic(), _load()
     families = available_families()
     try:
-        sweeps = build_sweeps(out, args.quick, families)
+        sweeps = build_sweeps(out, args.quick, families, args.paper_grid)
     except ScenarioError as exc:                 # would be a bug in paper_studies
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -235,6 +237,7 @@ def main(argv=None) -> int:
         return 130
     res, data = compute_all(sweeps, families)
     res["quick"] = args.quick
+    res["grid_speeds_kmh"] = {f.key: ps.grid_speeds(f, args.quick, args.paper_grid) for f in families}
     files = make_figures(out, res, data, families)
     res["calibration"] = calibration_results(sweeps["calibration"], out / "figures")
     if res["calibration"].get("figure"):
