@@ -130,14 +130,17 @@ def dask_cluster(tmp_path):
             workers = set(client.scheduler_info()["workers"])
         yield address, workers
     finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=120)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        # the workers first, while the scheduler is there to take their goodbye (terminated
+        # together, the workers waited for a scheduler that had gone: 120 s per run), then it
+        for group in (procs[1:], procs[:1]):
+            for p in group:
+                p.terminate()
+            for p in group:
+                try:
+                    p.wait(timeout=120)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
 
 
 def test_sweep_on_scheduler_with_two_workers_equals_serial_runs(tmp_path, dask_cluster, capsys):
