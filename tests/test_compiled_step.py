@@ -63,21 +63,28 @@ def test_the_default_scenario_takes_the_compiled_path_and_a_proxy_does_not():
         sim.marching(STEP_COMPILED, track_bridge=MethodsOnly(sim.track_bridge))
 
 
+def _assert_same_step(step, sa, sb, state_a, it_a, state_b, it_b):
+    """Step ``step`` of the compiled (a) and the method (b) path gave the same iterations,
+    forces and contact points (forces to 1e-9 relative, positions to 1e-12 m) and the same
+    committed states of both subsystems (1e-9 relative)."""
+    assert it_a == it_b, f"step {step}: iterations {it_a} (compiled) and {it_b} (methods)"
+    assert _relative(state_a.wheel_force_N, state_b.wheel_force_N) <= 1e-9, f"step {step}"
+    np.testing.assert_array_equal(state_a.point_wheel, state_b.point_wheel)
+    assert np.max(np.abs(state_a.point_x_m - state_b.point_x_m)) <= 1e-12
+    for name in ("u", "v", "a"):
+        assert _relative(getattr(sa.track_bridge.integrator.state, name),
+                         getattr(sb.track_bridge.integrator.state, name)) <= 1e-9, f"step {step}: track {name}"
+        assert _relative(getattr(sa.vehicle.integrator.state, name),
+                         getattr(sb.vehicle.integrator.state, name)) <= 1e-9, f"step {step}: vehicle {name}"
+
+
 def test_compiled_step_equals_the_method_step_through_the_rssi():
     """Default scenario for 0.165 s: 300 coarse steps, then the first wheels' fine steps over the
     RSSI on wide detection zones, where the leading wheel loses contact in the cavity."""
     fine_steps = 0
     lost = 0
     for step, dt, sa, sb, (state_a, it_a), (state_b, it_b) in _march_both(None, 330):
-        assert it_a == it_b, f"step {step}: iterations {it_a} (compiled) and {it_b} (methods)"
-        assert _relative(state_a.wheel_force_N, state_b.wheel_force_N) <= 1e-9, f"step {step}"
-        np.testing.assert_array_equal(state_a.point_wheel, state_b.point_wheel)
-        assert np.max(np.abs(state_a.point_x_m - state_b.point_x_m)) <= 1e-12
-        for name in ("u", "v", "a"):
-            assert _relative(getattr(sa.track_bridge.integrator.state, name),
-                             getattr(sb.track_bridge.integrator.state, name)) <= 1e-9, f"step {step}: track {name}"
-            assert _relative(getattr(sa.vehicle.integrator.state, name),
-                             getattr(sb.vehicle.integrator.state, name)) <= 1e-9, f"step {step}: vehicle {name}"
+        _assert_same_step(step, sa, sb, state_a, it_a, state_b, it_b)
         fine_steps += dt < sa.solver.coarse_step_s
         lost += int(np.min(state_a.wheel_force_N) == 0.0)
     assert fine_steps >= 100, "the comparison did not reach the fine steps over the RSSI"
@@ -92,15 +99,7 @@ def test_compiled_step_equals_the_method_step_for_the_ablation_options(contact):
     fine_steps = 0
     smallest = np.inf
     for step, dt, sa, sb, (state_a, it_a), (state_b, it_b) in _march_both(None, 330, contact):
-        assert it_a == it_b, f"step {step}: iterations {it_a} (compiled) and {it_b} (methods)"
-        assert _relative(state_a.wheel_force_N, state_b.wheel_force_N) <= 1e-9, f"step {step}"
-        np.testing.assert_array_equal(state_a.point_wheel, state_b.point_wheel)
-        assert np.max(np.abs(state_a.point_x_m - state_b.point_x_m)) <= 1e-12
-        for name in ("u", "v", "a"):
-            assert _relative(getattr(sa.track_bridge.integrator.state, name),
-                             getattr(sb.track_bridge.integrator.state, name)) <= 1e-9, f"step {step}: track {name}"
-            assert _relative(getattr(sa.vehicle.integrator.state, name),
-                             getattr(sb.vehicle.integrator.state, name)) <= 1e-9, f"step {step}: vehicle {name}"
+        _assert_same_step(step, sa, sb, state_a, it_a, state_b, it_b)
         fine_steps += dt < sa.solver.coarse_step_s
         smallest = min(smallest, np.min(state_a.wheel_force_N))
         if "search" in contact:
