@@ -18,17 +18,18 @@ def heartbeat_function() -> str:
     return match.group(0)
 
 
-def run_stage(tmp_path: Path, stage_exit: int):
-    """with_heartbeat around a stage that prints a line, waits for the 75th tick, and exits."""
+def run_stage(tmp_path: Path, stage_exit: int = 0, ticks: int = 75, label: str = "requirements"):
+    """with_heartbeat around a stage that prints a line, waits for the ``ticks``-th tick of the
+    stand-in sleep, and exits with ``stage_exit``: (bash's result, the lines set-up said)."""
     released = tmp_path / "released"
     (tmp_path / "fn.sh").write_text(heartbeat_function())
     script = f"""
-        ticks=0
-        sleep() {{ ticks=$((ticks + 1)); [ "$ticks" -ge 75 ] && touch {released}; }}
+        n=0
+        sleep() {{ n=$((n + 1)); [ "$n" -ge {ticks} ] && touch {released}; }}
         stage() {{ echo "Collecting numpy"; while [ ! -e {released} ]; do command sleep 0.01; done; exit {stage_exit}; }}
         source {tmp_path / 'fn.sh'}
         exec 3>{tmp_path / 'said'}
-        with_heartbeat "requirements" {tmp_path / 'stage.log'} stage
+        with_heartbeat "{label}" {tmp_path / 'stage.log'} stage
         echo "rc=$?"
     """
     p = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
@@ -36,7 +37,7 @@ def run_stage(tmp_path: Path, stage_exit: int):
 
 
 def test_a_long_stage_says_every_10_s_then_every_30_s_what_it_does(tmp_path):
-    p, said = run_stage(tmp_path, 0)
+    p, said = run_stage(tmp_path)
     assert p.stdout.strip() == "rc=0", p.stderr
     # the stage ended at tick 75: after 60 s the next line would have come at 90 s
     assert said == [f"setup: requirements: still running ({n} s): Collecting numpy" for n in (10, 20, 30, 40, 50, 60)]
@@ -44,24 +45,15 @@ def test_a_long_stage_says_every_10_s_then_every_30_s_what_it_does(tmp_path):
 
 
 def test_the_stage_status_is_passed_on(tmp_path):
-    p, _ = run_stage(tmp_path, 3)
+    p, _ = run_stage(tmp_path, stage_exit=3)
     assert p.stdout.strip() == "rc=3", p.stderr
 
 
 def test_after_the_first_minute_a_line_every_30_s(tmp_path):
-    released = tmp_path / "released"
-    (tmp_path / "fn.sh").write_text(heartbeat_function())
-    script = f"""
-        ticks=0
-        sleep() {{ ticks=$((ticks + 1)); [ "$ticks" -ge 125 ] && touch {released}; }}
-        stage() {{ while [ ! -e {released} ]; do command sleep 0.01; done; }}
-        source {tmp_path / 'fn.sh'}
-        exec 3>{tmp_path / 'said'}
-        with_heartbeat "colcon build" {tmp_path / 'stage.log'} stage
-    """
-    p = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 0, p.stderr
-    seconds = [int(re.search(r"\((\d+) s\)", line).group(1)) for line in (tmp_path / "said").read_text().splitlines()]
+    p, said = run_stage(tmp_path, ticks=125, label="colcon build")
+    assert p.stdout.strip() == "rc=0", p.stderr
+    assert all(line.startswith("setup: colcon build: still running (") for line in said)
+    seconds = [int(re.search(r"\((\d+) s\)", line).group(1)) for line in said]
     assert seconds == [10, 20, 30, 40, 50, 60, 90, 120]
 
 
