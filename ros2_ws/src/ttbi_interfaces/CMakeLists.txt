@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WheelRailForce.msg"
   "msg/WheelRailForces.msg"
   "msg/InterfaceForce.msg"
+  "msg/RssiEstimate.msg"
   "srv/Handshake.srv"
   "srv/VehicleStep.srv"
   "srv/TrackBridgeStep.srv"

@@ -18,6 +18,7 @@ POINT_TYPE = "geometry_msgs/msg/PointStamped"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 WHEEL_FORCES_TYPE = "ttbi_interfaces/msg/WheelRailForces"
 INTERFACE_FORCE_TYPE = "ttbi_interfaces/msg/InterfaceForce"
+RSSI_ESTIMATE_TYPE = "ttbi_interfaces/msg/RssiEstimate"
 
 # --------------------------------------------------------------------------------------------
 # topics and services
@@ -26,6 +27,8 @@ INTERFACE_FORCE_TYPE = "ttbi_interfaces/msg/InterfaceForce"
 CLOCK_TOPIC = "/clock"
 INTERFACE_TOPIC = "/ttbi/bridge/interface_force"
 WHEEL_FORCE_TOPIC = "/ttbi/contact/wheel_rail_force"
+#: The inspection's RSSI estimate after each train passage (ttbi_interfaces/msg/RssiEstimate).
+RSSI_ESTIMATE_TOPIC = "/ttbi/inspect/estimate"
 
 #: Prefixes of the per-station and per-car topics (the station or car name follows).
 ACCEL_TOPIC_PREFIX = "/ttbi/bridge/accel/"
