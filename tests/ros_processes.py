@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 from domain_coordinator import domain_id as reserve_domain_id
+from ttbi_common.processes import stop_with_sigint
 
 from workspace import child_env
 
@@ -85,14 +86,10 @@ class Processes:
 
     def stop(self, name: str, timeout: float = 20.0) -> int:
         proc = self.procs[name]
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-        try:
-            return proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-            raise
+        code, killed = stop_with_sigint(proc, timeout)
+        if killed:
+            raise subprocess.TimeoutExpired(proc.args, timeout)
+        return code
 
     def stop_all(self, timeout: float = 15.0) -> None:
         for proc in self.procs.values():

@@ -52,31 +52,23 @@ def _emit(value: Any, parts: list, budget: list, depth: int) -> None:
         return
     if isinstance(value, (dict, list, tuple)) and depth >= 8:
         text = "..."
-    elif isinstance(value, Mapping):
-        parts.append("{")
-        budget[0] -= 1
-        for i, (k, v) in enumerate(value.items()):
-            if budget[0] <= 0:
-                return
-            if i:
-                parts.append(", ")
-                budget[0] -= 2
-            _emit(k, parts, budget, depth + 1)
-            parts.append(": ")
-            budget[0] -= 2
-            _emit(v, parts, budget, depth + 1)
-        text = "}"
-    elif isinstance(value, (list, tuple)):
-        opening, closing = ("[", "]") if isinstance(value, list) else ("(", ")")
+    elif isinstance(value, (Mapping, list, tuple)):
+        is_mapping = isinstance(value, Mapping)
+        opening, closing = "{}" if is_mapping else "[]" if isinstance(value, list) else "()"
         parts.append(opening)
         budget[0] -= 1
-        for i, v in enumerate(value):
+        for i, item in enumerate(value.items() if is_mapping else value):
             if budget[0] <= 0:
                 return
             if i:
                 parts.append(", ")
                 budget[0] -= 2
-            _emit(v, parts, budget, depth + 1)
+            if is_mapping:                  # key: value
+                _emit(item[0], parts, budget, depth + 1)
+                parts.append(": ")
+                budget[0] -= 2
+                item = item[1]
+            _emit(item, parts, budget, depth + 1)
         text = closing
     elif isinstance(value, str):
         text = repr(value[:budget[0] + 1])
@@ -315,14 +307,18 @@ def get_choice(section: Mapping, key: str, path: str, choices: Iterable[str], de
     return value
 
 
-def get_list(section: Mapping, key: str, path: str, default: Any = None) -> list:
-    """Read a list (an empty one is allowed)."""
+def get_list(section: Mapping, key: str, path: str, default: Any = None, max_items: int | None = None,
+             item_name: str = "items") -> list:
+    """Read a list (an empty one is allowed) of at most ``max_items`` ``item_name`` (no limit
+    when None)."""
     full = f"{path}.{key}"
     value = section.get(key, default)
     if value is None:
         raise ScenarioError(full, None, "this key is required (a list)")
     if not isinstance(value, list):
         raise ScenarioError(full, value, "expected a list")
+    if max_items is not None and len(value) > max_items:
+        raise ScenarioError(full, f"a list of {len(value)}", f"at most {max_items} {item_name}")
     return value
 
 

@@ -505,9 +505,8 @@ def rail_profile_from_scenario(section: Mapping | None, track_start_m: float, tr
     check_keys(section, path, ("rssi", "random", "sinusoids"))
 
     defects = []
-    items = [] if section.get("rssi") is None else get_list(section, "rssi", path)
-    if len(items) > MAX_ITEMS:
-        raise ScenarioError(f"{path}.rssi", f"a list of {len(items)}", f"at most {MAX_ITEMS} RSSI")
+    items = [] if section.get("rssi") is None else get_list(section, "rssi", path, max_items=MAX_ITEMS,
+                                                                 item_name="RSSI")
     for i, item in enumerate(items):
         p = f"{path}.rssi[{i}]"
         check_keys(item, p, RSSI_KEYS, required=RSSI_KEYS)
@@ -534,9 +533,8 @@ def rail_profile_from_scenario(section: Mapping | None, track_start_m: float, tr
         random = RandomProfile(name, seed, band, n_components=n, mean_range_m=(track_start_m, track_end_m))
 
     waves = []
-    items = [] if section.get("sinusoids") is None else get_list(section, "sinusoids", path)
-    if len(items) > MAX_ITEMS:
-        raise ScenarioError(f"{path}.sinusoids", f"a list of {len(items)}", f"at most {MAX_ITEMS} sinusoids")
+    items = [] if section.get("sinusoids") is None else get_list(section, "sinusoids", path, max_items=MAX_ITEMS,
+                                                                 item_name="sinusoids")
     for i, item in enumerate(items):
         p = f"{path}.sinusoids[{i}]"
         check_keys(item, p, SINUSOID_KEYS, required=("amplitude_m", "wavelength_m"))

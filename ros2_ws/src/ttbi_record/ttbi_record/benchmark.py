@@ -26,7 +26,6 @@ import json
 import os
 import platform
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -36,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ttbi_common.machine import cpu_model
+from ttbi_common.processes import stop_with_sigint
 
 from ttbi_io.bag_reader import open_bag
 from ttbi_io.cdr import decode_frame_id
@@ -65,13 +65,7 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 30.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-    try:
-        return proc.wait(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        return proc.wait()
+    return stop_with_sigint(proc, timeout)[0]
 
 
 def _metadata_total(bag: Path) -> int:
