@@ -39,6 +39,7 @@ from ttbi_io.sample_messages import (bridge_sample_messages, clock_message, vehi
 
 from .force_filter import max_lowpass_force_N
 from .subsystems import RemoteTrackBridge, RemoteVehicle
+from .verdict import run_verdict
 
 def _stack(rows: list, width: int) -> np.ndarray:
     """Rows of equal length as a 2-D array (also when there are no rows or no columns)."""
@@ -218,6 +219,8 @@ class RunRecorder:
             # contact.reported_force_lowpass_Hz: the force also low-pass filtered (force_filter.py).
             out["wheel_rail_force_lowpass_Hz"] = cutoff
             out["max_wheel_rail_force_lowpass_N"] = max_lowpass_force_N(a["step_t_s"], wf, cutoff)
+        # the end-of-run verdict (verdict.py), of a complete run only: half a train proves nothing
+        out["verdict"] = run_verdict(sim, a) if complete else None
         if error:
             out["error"] = error
         if self.bag is not None:

@@ -27,6 +27,7 @@ from ttbi_common.scenario import ScenarioError
 from .run_output import RunRecorder, write_histories, write_summary
 from .simulation import Simulation, bundled_scenarios, load_simulation
 from .stm import StaggeredTimeMarching
+from .verdict import format_verdict
 
 
 @dataclass
@@ -79,6 +80,7 @@ def run_simulation(sim: Simulation, output_dir: Path | None = None, *, progress:
     summary = recorder.summary(error is None, wall, error)
     histories = recorder.arrays()
     if output_dir is not None:
+        summary["output_dir"] = str(output_dir)
         write_histories(output_dir, histories)
         write_summary(output_dir, summary)
     if progress:
@@ -161,6 +163,8 @@ def _run_locked(sim, args) -> int:
 
 
 def _format_summary(s: dict, out: Path) -> str:
+    """The end-of-run report: the run, its peaks, the verdict (verdict.py), what it wrote. ``out`` is
+    kept for the callers; the folder printed is the one the run wrote to (summary["output_dir"])."""
     lines = [f"scenario {s['scenario']}: {'complete' if s['complete'] else 'INCOMPLETE'}, "
              f"{s['simulated_time_s']:.4f} s simulated in {s['wall_time_s']:.2f} s wall, {s['steps']} steps "
              f"({s['fine_steps']} fine), mean iterations {s['mean_iterations']:.2f}"]
@@ -173,8 +177,28 @@ def _format_summary(s: dict, out: Path) -> str:
     for name, acc in s["max_bridge_acc_mps2"].items():
         lines.append(f"  {name:14s} max |acc| {acc:8.4f} m/s^2   max |disp| "
                      f"{s['max_bridge_disp_m'][name] * 1e3:7.3f} mm")
-    lines.append(f"  outputs: {out / 'summary.json'}" + (f", bag {s['bag']}" if s.get("bag") else ""))
+    if s["complete"]:
+        lines += format_verdict(s.get("verdict"))
+    else:
+        lines.append("verdict: none (the run is incomplete)")
+    lines += _outputs_lines(s)
     return "\n".join(lines)
+
+
+def _outputs_lines(s: dict) -> list:
+    """What the run wrote, as it is: the files in its output folder, and the bag (this process's
+    own, or, for the twin's coordinator, none: a recorder of the live topics writes it)."""
+    folder = s.get("output_dir")
+    lines = [f"  outputs: {Path(folder) / 'summary.json'}, {Path(folder) / 'histories.npz'}" if folder
+             else "  outputs: none written (no output folder)"]
+    if s.get("bag"):
+        lines.append(f"  bag: {s['bag']} ({sum(s.get('bag_message_counts', {}).values())} messages)")
+    elif s.get("twin"):
+        lines.append("  bag: none from the coordinator; a recorder of the live topics writes it "
+                     "(scripts/run_twin.sh records into OUTPUT/bag unless --no-record)")
+    else:
+        lines.append("  bag: none")
+    return lines
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from ttbi_io.bag_reader import Bag, BagReadError, UnknownTopicError, match_topics, open_bag, topic_pattern
 from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, BODY_ACCEL_SUFFIX, DECK_ACCEL_PATTERN, EN1990_BALLASTED_LIMIT_MPS2,
@@ -54,7 +55,10 @@ class AnalysisError(BagReadError):
 
 
 def bridge_frequencies(bag: Bag, f1: float | None, f3: float | None) -> tuple[float, float, str]:
-    """(f1, f3, where they came from)."""
+    """(f1, f3, where they came from): the command line; the bag's MCAP metadata 'ttbi'; the
+    loaded bridge frequencies (track mass included, as the end-of-run verdict takes them) of
+    the bag's metadata.yaml custom_data or of a run's summary.json beside the bag or in its
+    folder; the bare bridge periods of such a summary.json; the default bridge."""
     if f1 is not None and f3 is not None:
         return f1, f3, "command line"
     meta = bag.mcap_metadata.get("ttbi", {})
@@ -65,18 +69,47 @@ def bridge_frequencies(bag: Bag, f1: float | None, f3: float | None) -> tuple[fl
         except ValueError:
             pass
     folder = bag.path if bag.path.is_dir() else bag.path.parent
-    for candidate in (folder / "summary.json", folder.parent / "summary.json"):
-        if candidate.is_file():
-            try:
-                periods = json.loads(candidate.read_text()).get("bridge_periods_s") or []
-            except (ValueError, OSError):
-                continue
-            if len(periods) >= 3 and all(p > 0 for p in periods[:3]):
-                return (f1 if f1 is not None else 1.0 / periods[0],
-                        f3 if f3 is not None else 1.0 / periods[2], str(candidate))
+    for freqs, source in _recorded_frequencies(folder):
+        return (f1 if f1 is not None else freqs[0], f3 if f3 is not None else freqs[2], source)
     return (f1 if f1 is not None else DEFAULT_F1_HZ, f3 if f3 is not None else DEFAULT_F3_HZ,
             "default bridge (paper base model; give --f1/--f3 for another)"
             if f1 is None or f3 is None else "command line")
+
+
+def _first_three(values) -> list | None:
+    """The first three of ``values`` as positive floats, or None."""
+    try:
+        freqs = [float(v) for v in (values or [])[:3]]
+    except (TypeError, ValueError):
+        return None
+    return freqs if len(freqs) == 3 and all(f > 0 and math.isfinite(f) for f in freqs) else None
+
+
+def _recorded_frequencies(folder: Path):
+    """([f1, f2, f3] Hz, source) as the bag's folder records them, best first: the loaded bridge
+    frequencies of metadata.yaml custom_data, of summary.json (in the folder or beside it), then
+    summary.json's bare bridge periods."""
+    try:
+        info = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        loaded = _first_three(yaml.safe_load(info["custom_data"]["loaded_bridge_frequencies_Hz"]))
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        loaded = None
+    if loaded:
+        yield loaded, f"{folder / 'metadata.yaml'} custom_data (loaded bridge)"
+    summaries = []
+    for candidate in (folder / "summary.json", folder.parent / "summary.json"):
+        try:
+            summaries.append((json.loads(candidate.read_text()), candidate))
+        except (ValueError, OSError):
+            continue
+    for summary, path in summaries:
+        loaded = _first_three(summary.get("loaded_bridge_frequencies_Hz"))
+        if loaded:
+            yield loaded, f"{path} (loaded bridge)"
+    for summary, path in summaries:
+        periods = _first_three(summary.get("bridge_periods_s"))
+        if periods:
+            yield [1.0 / p for p in periods], str(path)
 
 
 def sensor_name(topic: str) -> str:

@@ -1,16 +1,13 @@
 """Signal figures of a sampled sensor record (no ROS import): peak, RMS, the EN 1990 A2 filtered
 peak, dominant frequencies from a Welch spectrum.
 
-EN 1990 Annex A2, A2.4.4.2.1: the peak vertical deck acceleration
-counts frequencies up to the greatest of 30 Hz, 1.5 f1 (first natural frequency of the deck) and
-f3 (third mode), and is limited to 3.5 m/s^2 on ballasted track and 5 m/s^2 on direct fastened
-track. Here the frequency limit is applied as a zero-phase low-pass filter: a Butterworth filter of
-order ``order`` (default 4) run forward and backward (scipy.signal.sosfiltfilt), so its amplitude
-gain is |H(f)|^2 of the one-way filter: 1/(1 + (f/fc)^8) for order 4 in the analog prototype,
-0.5 at fc, 0.996 at fc/2, 0.0039 at 2 fc, with no phase shift (peaks stay where they are).
-:func:`en1990_gain` gives the exact digital gain. The record is extended at both ends by odd
-reflection over 8 periods of the cut-off before filtering: a record that starts and ends at rest, like a train
-crossing, has no end effect; one cut off mid-vibration shows about its last (first) value there.
+EN 1990 Annex A2, A2.4.4.2.1: the peak vertical deck acceleration counts frequencies up to the
+greatest of 30 Hz, 1.5 f1 (first natural frequency of the deck) and f3 (third mode), and is
+limited to 3.5 m/s^2 on ballasted track and 5 m/s^2 on direct fastened track. The cut-off, the
+zero-phase Butterworth filter that applies it and its gain are ttbi_contact.en1990's (its
+docstring says how they work), the module the end-of-run verdict of the runner and the twin
+uses too, so the analysis of a run's bag gives the verdict's numbers; they are imported here
+under their names (en1990_cutoff_hz, en1990_filter, en1990_gain).
 """
 
 from __future__ import annotations
@@ -19,39 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import signal as sps
-from ttbi_io.constants import EN1990_MIN_CUTOFF_HZ
-
-
-def en1990_cutoff_hz(f1_hz: float, f3_hz: float) -> float:
-    """The EN 1990 A2 frequency limit: the greatest of 30 Hz, 1.5 f1 and f3."""
-    return float(max(EN1990_MIN_CUTOFF_HZ, 1.5 * f1_hz, f3_hz))
-
-
-def _lowpass_sos(fc_hz: float, fs_hz: float, order: int):
-    return sps.butter(order, fc_hz, btype="low", fs=fs_hz, output="sos")
-
-
-def en1990_filter(x: np.ndarray, fs_hz: float, fc_hz: float, order: int = 4) -> np.ndarray:
-    """Zero-phase low-pass (Butterworth ``order``, forward and backward) at ``fc_hz``. Returns the
-    signal unchanged when fc is at or above the Nyquist frequency (nothing to remove)."""
-    x = np.asarray(x, dtype=float)
-    if fc_hz >= 0.5 * fs_hz or x.size < 2:
-        return x.copy()
-    sos = _lowpass_sos(fc_hz, fs_hz, order)
-    # odd extension of 8 periods of the cut-off (at least scipy's 3 (2 sections + 1) samples), so
-    # that the start-up of the filter in the extension has died out where the record begins
-    padlen = int(min(x.size - 1, max(3 * (2 * len(sos) + 1), 8 * fs_hz / fc_hz)))
-    return sps.sosfiltfilt(sos, x, padlen=padlen)
-
-
-def en1990_gain(f_hz, fs_hz: float, fc_hz: float, order: int = 4) -> np.ndarray:
-    """Amplitude gain of :func:`en1990_filter` at frequencies ``f_hz`` (|H|^2 of the digital filter)."""
-    f = np.atleast_1d(np.asarray(f_hz, dtype=float))
-    if fc_hz >= 0.5 * fs_hz:
-        return np.ones_like(f)
-    sos = _lowpass_sos(fc_hz, fs_hz, order)
-    _, h = sps.sosfreqz(sos, worN=f, fs=fs_hz)
-    return np.abs(h) ** 2
+from ttbi_contact.en1990 import en1990_cutoff_hz, en1990_filter, en1990_gain  # noqa: F401
 
 
 def sample_rate_hz(t_s: np.ndarray) -> float:

@@ -116,6 +116,8 @@ def _start_tools(args, scenario: Path, out: Path, logs: Path, env: dict) -> dict
                                              env=env, stdout=open(logs / "recorder.log", "w"),
                                              stderr=subprocess.STDOUT)
         print(f"twin: recording to {bag}", file=sys.stderr)
+    else:
+        print("twin: no bag (--no-record)", file=sys.stderr)
     if args.dashboard is not None:
         tools["dashboard"] = subprocess.Popen(
             [sys.executable, "-m", DASHBOARD_MODULE, "--port", str(args.dashboard), "--scenario", str(scenario),
