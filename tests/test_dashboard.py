@@ -128,16 +128,59 @@ def wait_all_samples(page, n_channels, n_samples, timeout_ms=300_000, min_epoch=
         raise AssertionError(f"the page did not show {n_samples} samples on {n_channels} channels: {state}") from None
 
 
-def shown_peak(page, station) -> float:
-    return float(page.locator(f'.card[data-channel="{station}"] [data-role="peak"]').inner_text())
+def shown_peak(page, station, role="peak") -> float:
+    return float(page.locator(f'.card[data-channel="{station}"] [data-role="{role}"]').inner_text())
 
 
 def card_is_over(page, station) -> bool:
+    """Whether a card shows its raw peak over the limit (amber frame, 'raw > limit')."""
     card = page.locator(f'.card[data-channel="{station}"]')
     over = card.get_attribute("data-over") == "true"
     assert over == ("over" in card.get_attribute("class").split())
-    assert (card.locator(".badge").inner_text() == "OVER LIMIT") == over
+    assert card.locator(".rawtag").is_visible() == over
     return over
+
+
+def wait_analysis(page, n_samples, timeout_ms=300_000):
+    """Wait until the page has the analysis of a run of n_samples per channel (every channel)."""
+    page.wait_for_function("""(n) => { const a = window.ttbi.analysis;
+        return a && a.channels.length > 0 && a.channels.every(c => c.samples >= n); }""",
+                           arg=n_samples, timeout=timeout_ms, polling=200)
+
+
+def assert_verdict_shown(page, stations, t, acc, f1, f3, limit=3.5):
+    """The EN 1990 filtered peak and verdict of each card and of the table: ttbi_record.signals'
+    (the function scripts/analyse.sh uses), to the display's 3 decimals."""
+    from ttbi_record.signals import sensor_figures
+    rows = {r["id"]: r for r in page.evaluate("""() => [...document.querySelectorAll('#summary tbody tr')].map(r =>
+        ({id: r.cells[0].textContent, raw: r.cells[2].textContent, filtered: r.cells[3].textContent,
+          verdict: r.cells[6].textContent}))""")}
+    for c, station in enumerate(stations):
+        fig = sensor_figures(station, t, acc[:, c], f1, f3, limit)
+        shown = shown_peak(page, station, "fpeak")
+        assert abs(shown - fig.filtered_peak) <= 0.0005 + 1e-12, (station, shown, fig.filtered_peak)
+        card = page.locator(f'.card[data-channel="{station}"]')
+        assert card.get_attribute("data-verdict") == ("pass" if fig.passed else "fail"), station
+        assert (card.locator(".badge").inner_text() == "EN 1990 FAIL") == (not fig.passed)
+        assert float(rows[station]["filtered"]) == float(f"{fig.filtered_peak:.3f}")
+        assert float(rows[station]["raw"]) == float(f"{fig.peak:.3f}")
+        assert rows[station]["verdict"] == ("PASS" if fig.passed else "FAIL")
+
+
+def hist_counts(page, which="channels"):
+    """Buckets with data over the whole run, per channel (or per deflection station)."""
+    return page.evaluate("""(which) => {
+        const C = window.TTBIcharts, out = {};
+        const src = which === "channels" ? [...window.ttbi.channels].map(([id, ch]) => [id, ch.hist]) : [...window.ttbi.dispHists];
+        for (const [id, h] of src) out[id] = C.histCount(h, -1e9, 1e9);
+        return out; }""", which)
+
+
+def set_slider(page, t_end):
+    page.evaluate("""(t) => { const s = document.getElementById('time-slider'); s.value = t;
+        s.dispatchEvent(new Event('input')); }""", t_end)
+    page.wait_for_function("(t) => { const v = window.ttbi.viewRange(); return v && Math.abs(v.t1 - t) < 1e-6; }",
+                           arg=t_end, timeout=30_000)
 
 
 def trace_pixels(page, station) -> int:
@@ -184,25 +227,76 @@ def test_page_shows_the_true_peak_and_marks_the_channel_over_the_limit(procs, pa
     assert page.locator(".card").count() == 8
     assert_peaks_shown(page, pub)
     assert [s for s in stations if card_is_over(page, s)] == ["span_3_9"]
-    assert "1 of 8 channels over 3.5" in page.locator("#exceed-summary").inner_text()
     for s in stations:                          # the traces are drawn
         assert trace_pixels(page, s) > 300, s
-    # every bucket of the 2 s window holds data, for every channel (full rate, nothing lost)
-    filled = page.evaluate("""() => {
-        const f = window.ttbi.frame, kHi = f.k_hi, kLo = kHi - window.ttbi.cfg.buckets + 1, out = {};
-        for (const [id, ch] of window.ttbi.channels) {
-          let n = 0;
-          for (let k = kLo; k <= kHi; k++) if (ch.ring.ks[((k % ch.ring.n) + ch.ring.n) % ch.ring.n] === k) n++;
-          out[id] = n;
-        }
-        return out;
-    }""")
-    assert filled == {s: 800 for s in stations}
-    # train position and wheel-rail force from the wheel messages
+    # every 2.5 ms bucket of the run (t = 0 to 2 s) holds data, for every channel (nothing lost)
+    assert hist_counts(page) == {s: 801 for s in stations}
+    # train position and wheel-rail force from the wheel messages, a legend entry per wheel
     assert "wheels on the span" in page.locator("#train-info").inner_text()
     assert "kN" in page.locator("#force-info").inner_text()
+    assert page.locator("#force-legend span").count() == 12
     summary = page.locator("#summary tbody tr.over td").first.inner_text()
     assert summary == "span_3_9"
+
+    # the EN 1990 verdict on the filtered peak (no scenario: analyse.sh's default bridge), raw beside it
+    wait_analysis(page, n)
+    assert page.evaluate("window.ttbi.analysis.frequency_source").startswith("default bridge")
+    assert_verdict_shown(page, stations, pub["t"], pub["acc"], 5.53, 47.9)
+    an = page.evaluate("window.ttbi.analysis")
+    assert an["cutoff_hz"] == 47.9 and an["f1_hz"] == 5.53
+    # a spectrum per channel, drawn, its largest peak at the station's first frequency (5.6 + 0.1 c Hz)
+    for c, s in enumerate(stations):
+        ch = [x for x in an["channels"] if x["id"] == s][0]
+        f, psd = np.array(ch["spectrum"]["f"]), np.array(ch["spectrum"]["psd"])
+        low = f < 15
+        assert f[low][np.argmax(psd[low])] == pytest.approx(5.6 + 0.1 * c, abs=0.3), s
+        assert int(page.locator(f'.card[data-channel="{s}"] canvas.spectrum').get_attribute("data-points")) > 50
+    # the exceedance log: the burst on span_3_9, raw, at its first sample
+    log = page.evaluate("""() => [...document.querySelectorAll('#exceed-log tbody tr')].map(r => [...r.cells].map(c => c.textContent))""")
+    i0 = int(0.4 * n)
+    assert [row[1] for row in log] == ["span_3_9"] * len(log) and ["span_3_9", "raw"] == log[0][1:3]
+    assert float(log[0][3]) == 4.2 and float(log[0][4]) == pytest.approx(pub["t"][i0], abs=1e-9)
+
+    # scrubbing: pause, zoom in, slide back to t = 1.5 s: the view, the train drawn where it was then
+    page.click("#pause-btn")
+    assert page.get_attribute("#pause-btn", "data-follow") == "false"
+    page.click("#zoom-in")
+    page.wait_for_function("() => Math.abs(window.ttbi.viewRange().t1 - window.ttbi.viewRange().t0 - 1.0) < 1e-9")
+    set_slider(page, 1.5)
+    view = page.evaluate("window.ttbi.viewRange()")
+    assert view["t0"] == pytest.approx(0.5) and not view["live"] and view["tc"] == pytest.approx(1.5)
+    from ttbi_io.synthetic import BRIDGE_L, train_wheels
+    speed = 140 / 3.6
+    lead_at = -0.45 * speed * 2.0 + BRIDGE_L / 2 + float(np.max(train_wheels()[1])) + speed * 1.502   # bucket 1.500-1.5025 s
+    text = page.locator("#train-info").inner_text()
+    m = re.search(r"At t = 1\.500 s: leading wheel at x = (-?[0-9.]+) m", text)
+    assert m and float(m.group(1)) == pytest.approx(lead_at, abs=0.011), text
+    assert trace_pixels(page, "span_3_9") > 100
+    page.click("#all-btn")                      # the whole run in view
+    page.wait_for_function("() => window.ttbi.viewRange().t0 <= 0 && window.ttbi.viewRange().t1 >= 2.0")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "dashboard-whole-run.png"), full_page=True)
+
+    # CSV export: the samples as published
+    status, body = http_get(port, "/run.csv")
+    lines = body.decode().splitlines()
+    assert status == 200 and lines[0] == "t_s," + ",".join(f"{s}_acc_mps2" for s in stations) and len(lines) == n + 1
+    table = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    assert np.allclose(table[:, 0], pub["t"], rtol=0, atol=1e-9)           # the stamps (ns), in s
+    assert np.array_equal(table[:, 1:], pub["acc"])
+    status, body = http_get(port, "/run.csv?t0=0.5&t1=0.502")
+    assert len(body.decode().splitlines()) == 4
+    assert http_get(port, "/run.csv?t0=abc")[0] == 400
+    with page.expect_download() as download:
+        page.click("#csv-view-btn")
+    assert Path(download.value.path()).read_text().count("\n") == 2 * 1000 + 2        # 2 s of view: t = 0 to 2 s
+    # PNG export: the page as one image
+    with page.expect_download() as download:
+        page.click("#png-btn")
+    png = Path(download.value.path()).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert width == 1600 and height >= 1000
     assert page.errors == []
 
 
@@ -224,11 +318,158 @@ def test_page_follows_the_live_twin(procs, page, tmp_path):
     ARTIFACTS.mkdir(exist_ok=True)
     page.screenshot(path=str(ARTIFACTS / "dashboard-twin.png"), full_page=True)
     assert abs(shown_peak(page, "midspan") - float(np.max(np.abs(acc)))) <= 0.0005 + 1e-12
-    assert card_is_over(page, "midspan") == bool(np.max(np.abs(acc)) > 3.5)
-    assert trace_pixels(page, "midspan") > 100
     frame = page.evaluate("window.ttbi.frame")
+    assert frame["limit"] == 5.0                             # no ballasted track: EN 1990's direct-fastened limit
+    assert card_is_over(page, "midspan") == bool(np.max(np.abs(acc)) > 5.0)
+    assert trace_pixels(page, "midspan") > 100
+    from ttbi_dashboard.scenario_info import scenario_info
+    info = scenario_info(scenario)
+    h = np.load(out / "histories.npz")
+    wait_analysis(page, acc.size)
+    stations = page.evaluate("window.ttbi.frame.accel.map(a => a.id)")
+    names = list(info["stations"])
+    assert_verdict_shown(page, stations, h["sample_t_s"], h["bridge_acc_mps2"][:, [names.index(s) for s in stations]],
+                         info["f1_hz"], info["f3_hz"], limit=5.0)
     assert frame["bridge_length_m"] == 25.0                  # from the scenario
+    assert page.locator("#scenario").inner_text() == "sprung_mass_biggs"
     assert frame["wheels"]["ids"] and frame["wheels"]["t"] == pytest.approx(0.9, abs=1e-6)
+    assert page.errors == []
+
+
+# --- 1b. an in-process bag replayed: the live run's page, markers, the RSSI estimate, then another scenario --
+
+REPLAY_S = 0.3          # simulated s of the default scenario: the train onto the span, two axles over the RSSI
+
+
+def inprocess_run(folder: Path, duration_s: float) -> tuple[Path, Path]:
+    """The default scenario for ``duration_s`` in one process (its bag as scripts/run_scenario.sh
+    writes it); returns (scenario file, run folder)."""
+    import yaml
+    from inprocess_bag import SCENARIO
+    from workspace import child_env
+    data = yaml.safe_load(SCENARIO.read_text())
+    data["run"]["duration_s"] = duration_s
+    folder.mkdir(parents=True, exist_ok=True)
+    scenario = folder / "short.yaml"
+    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = subprocess.run([sys.executable, "-m", "ttbi_contact.runner", str(scenario), "--output", str(folder / "run"),
+                          "--quiet"], env=child_env(), capture_output=True, text=True, timeout=1800)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return scenario, folder / "run"
+
+
+ESTIMATE_PUBLISHER = r'''
+import sys, time
+import rclpy
+from ttbi_interfaces.msg import RssiEstimate
+from ttbi_io.constants import RSSI_ESTIMATE_TOPIC
+rclpy.init()
+node = rclpy.create_node("estimate_source")
+pub = node.create_publisher(RssiEstimate, RSSI_ESTIMATE_TOPIC, 10)
+msg = RssiEstimate()
+msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = 0, 300_000_000, "bridge"
+msg.pass_number, msg.error, msg.rssi_present, msg.score, msg.threshold = 1, "", True, 9.5, 4.0
+msg.position_m, msg.position_sigma_m, msg.kind = 4.01, 0.03, "cavity"
+msg.depth_m, msg.depth_sigma_m, msg.length_m, msg.length_min_m, msg.length_max_m = 1.5e-3, 2e-4, 0.06, 0.04, 0.11
+msg.speed_mps = 38.9
+print("publishing", flush=True)
+while rclpy.ok():                 # until stopped: the dashboard subscribes once it has seen the topic
+    pub.publish(msg)
+    rclpy.spin_once(node, timeout_sec=0.2)
+'''
+
+
+def entry_and_rssi_times(run: Path, rssi_x: float) -> tuple[float, list]:
+    """When the leading wheel reached x = 0 and each wheel x = rssi_x, from the run's histories
+    (linear between solver steps, as the dashboard interpolates between wheel messages)."""
+    h = np.load(run / "histories.npz")
+    t, x = h["step_t_s"], h["wheel_x_m"]
+
+    def crossing(xs, at):
+        i = int(np.flatnonzero((xs[:-1] < at) & (xs[1:] >= at))[0]) + 1
+        return t[i - 1] + (at - xs[i - 1]) / (xs[i] - xs[i - 1]) * (t[i] - t[i - 1])
+
+    lead = x.max(axis=1)
+    passes = [crossing(x[:, j], rssi_x) for j in range(x.shape[1]) if x[:, j].max() >= rssi_x > x[0, j]]
+    return crossing(lead, 0.0), passes
+
+
+@pytest.mark.browser
+@pytest.mark.ros
+def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenario(procs, page, tmp_path):
+    from ttbi_dashboard.scenario_info import scenario_info
+    from ttbi_io.bag_reader import open_bag
+    from ttbi_record.analyse import analyse_bag
+
+    scenario, run = inprocess_run(tmp_path / "inprocess", REPLAY_S)
+    info = scenario_info(scenario)
+    domain = fresh_domain()
+    _, port = start_dashboard(procs, domain, scenario=scenario)
+    page.goto(f"http://127.0.0.1:{port}/")
+    page.wait_for_function("window.ttbi.state === 'nodata'", timeout=120_000)
+    player = procs.start("player", [sys.executable, "-m", "ttbi_record.player", str(run / "bag"),
+                                    "--topics", "/ttbi/bridge/**", "/ttbi/contact/wheel_rail_force", "/clock",
+                                    "--wait-for-subscribers", "1", "--wait-timeout", "300", "--linger", "600"],
+                         ros_env(domain))
+    h = np.load(run / "histories.npz")
+    stations = [f"span_{k}_8" for k in range(1, 8)]
+    n = h["sample_t_s"].size
+    wait_all_samples(page, 7, n)
+    wait_analysis(page, n)
+    page.wait_for_function("(n) => window.ttbi.frame.wheels.t >= n", arg=float(h["step_t_s"][-1]) - 1e-9, timeout=300_000)
+    # as live: the cards in station order with the run's raw peaks, the verdict of analyse.sh with
+    # the scenario's frequencies, the scenario's name, the speed
+    assert page.evaluate("window.ttbi.frame.accel.map(a => a.id)") == stations
+    for c, s in enumerate(stations):
+        assert abs(shown_peak(page, s) - float(np.max(np.abs(h["bridge_acc_mps2"][:, c])))) <= 0.0005 + 1e-12
+    assert_verdict_shown(page, stations, h["sample_t_s"], h["bridge_acc_mps2"], info["f1_hz"], info["f3_hz"])
+    analysed = analyse_bag(open_bag(run / "bag"), f1=info["f1_hz"], f3=info["f3_hz"])
+    by_topic = {fig.topic: fig for fig in analysed["sensors"]}
+    for ch in page.evaluate("window.ttbi.analysis.channels"):
+        assert ch["filtered_peak"] == pytest.approx(by_topic[f"/ttbi/bridge/accel/{ch['id']}"].filtered_peak, abs=1e-12)
+    assert page.locator("#scenario").inner_text() == info["name"] == "paper_base_140kmh_rssi_quarter"
+    assert page.locator("#speed").inner_text() == "140.0 km/h"
+    assert page.locator("#verdict").inner_text() == "PASS"
+    # markers: the train onto the span, each wheel over the RSSI at x = 4 m (the times of the run)
+    t_entry, t_rssi = entry_and_rssi_times(run, 4.0)
+    events = page.evaluate("window.ttbi.frame.events")
+    assert [e["t"] for e in events if e["kind"] == "entry"] == [pytest.approx(t_entry, abs=1e-9)]
+    assert sorted(e["t"] for e in events if e["kind"] == "rssi") == pytest.approx(sorted(t_rssi), abs=1e-9)
+    assert len(t_rssi) == 2
+    # deflection and interface-force histories, the span drawing with the scenario's RSSI
+    assert set(hist_counts(page, "disp")) == set(stations) and min(hist_counts(page, "disp").values()) > 100
+    assert page.evaluate("window.TTBIcharts.histCount(window.ttbi.ifaceHist, -1e9, 1e9)") > 100
+    assert re.search(r"train -?[0-9.]+ kN", page.locator("#iface-info").inner_text())
+    # the inspection's estimate: a band on the span, kind and depth in words
+    procs.start("estimate", [sys.executable, "-c", ESTIMATE_PUBLISHER], ros_env(domain))
+    page.wait_for_function("() => window.ttbi.frame.estimate !== null", timeout=300_000)
+    text = page.locator("#estimate-info").inner_text()
+    assert "cavity 1.50 \u00b1 0.20 mm deep at x = 4.010 \u00b1 0.030 m" in text, text
+    # scrub to the first axle over the RSSI: the train drawn there
+    page.click("#pause-btn")
+    set_slider(page, round(t_rssi[0], 4))
+    m = re.search(r"leading wheel at x = ([0-9.]+) m", page.locator("#train-info").inner_text())
+    assert m and float(m.group(1)) == pytest.approx(4.0, abs=0.15)
+    page.click("#all-btn")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "dashboard-replay.png"), full_page=True)
+    assert page.errors == []
+
+    # then a run of another bridge (the synthetic 8-station deck): everything of the first run goes
+    epoch = page.evaluate("window.ttbi.frame.epoch")
+    procs.stop("player")
+    procs.stop("estimate")
+    _, npz = start_source(procs, domain, tmp_path, over=None, duration=1.0)
+    pub = published(npz)
+    wait_all_samples(page, 8, pub["t"].size, min_epoch=epoch + 1)
+    assert page.evaluate("window.ttbi.frame.accel.map(a => a.id)") == [str(s) for s in pub["stations"]]
+    assert page.locator(".card").count() == 8
+    assert page.locator("#scenario").inner_text() == "not " + info["name"]
+    frame = page.evaluate("window.ttbi.frame")
+    assert frame["estimate"] is None and all(e["kind"] != "rssi" for e in frame["events"])
+    assert frame["bridge_length_m"] == pytest.approx(16.0)         # from the new stations (L/9 .. 8L/9)
+    assert "none yet" in page.locator("#estimate-info").inner_text()
+    assert page.get_attribute("#pause-btn", "data-follow") == "true"          # a new run is followed live
     assert page.errors == []
 
 

@@ -100,7 +100,7 @@ def test_a_single_sample_spike_survives_decimation():
     assert ch["peak"] == 4.321 and ch["peak_val"] == -4.321 and ch["peak_t"] == pytest.approx(1.234)
     assert ch["over"] and ch["n_over"] == 1
     assert ch["rms"] == pytest.approx(math.sqrt(np.mean(a ** 2)), rel=1e-12)
-    assert ch["n"] == 2001 and len(ch["mn"]) == 100
+    assert ch["n"] == 2001 and ch["k0"] == 0 and len(ch["mn"]) == 101        # the whole run: buckets 0..100
 
 
 def _merge(client: dict, frame: dict) -> None:
@@ -129,7 +129,8 @@ def test_frames_skipped_by_a_slow_browser_lose_nothing():
     _merge(slow_view, agg.frame(slow))
     _merge(fast_view, agg.frame(fast))
     reference = {}
-    _merge(reference, agg.frame(Cursor()))                  # what a new browser gets: the whole window
+    _merge(reference, agg.frame(Cursor()))                  # what a new browser gets: the whole run
+    assert all(len(reference[c]) == math.floor(t / 1e-3 / 5 + 1e-9) + 1 for c in reference)   # 5 ms buckets
     for c in reference:
         for k, v in reference[c].items():
             assert slow_view[c][k] == v and fast_view[c][k] == v
@@ -212,13 +213,130 @@ def test_channels_sorted_by_station_position_and_span_from_the_stations():
     assert Aggregator(bridge_length_m=25.0).bridge_length() == 25.0
 
 
-def test_bucket_series_ring_forgets_what_left_the_window():
+def test_bucket_series_keeps_the_whole_run_up_to_its_history():
     s = BucketSeries(0.01, 10)
-    for i in range(200):                       # buckets 0..19 in a ring of 10
+    for i in range(200):                       # buckets 0..19, at most 10 (+1/8) kept
         s.add(i * 1e-3, float(i))
-    assert s.export(0, 9) == ([None] * 10, [None] * 10)
+    assert 9 <= s.first_k <= 10 and s.last_k == 19
+    assert s.export(0, s.first_k - 1) == ([None] * s.first_k, [None] * s.first_k)
     mn, mx = s.export(10, 19)
     assert mn == [100.0 + 10 * j for j in range(10)] and mx == [109.0 + 10 * j for j in range(10)]
+    s.add(0.2555, 7.0)                         # a gap: the buckets between stay empty
+    assert s.export(20, 25) == ([None] * 5 + [7.0], [None] * 5 + [7.0])
+    assert s.value_at(25) == (7.0, 7.0) and s.value_at(22) is None
+
+
+def test_a_new_browser_gets_a_long_run_over_several_frames_and_nothing_twice_is_lost():
+    agg = Aggregator(window_s=1.0, buckets=100)             # 10 ms buckets
+    for i in range(100_001):                                 # 100 s at 1 kHz: 10 001 buckets
+        agg.add_accel("a", i * 1e-3, math.sin(i * 1e-3))
+    cursor, got, frames = Cursor(), {}, 0
+    while True:
+        ch = agg.frame(cursor)["accel"][0]
+        frames += 1
+        if "k0" not in ch or (frames > 1 and len(ch["mn"]) == 1 and ch["k0"] == 10_000):
+            break
+        got.update({ch["k0"] + j: v for j, v in enumerate(ch["mx"])})
+    assert frames >= 3 and sorted(got) == list(range(10_001))
+    assert got[5000] == pytest.approx(math.sin(50.009), abs=1e-5)
+
+
+def _train(agg, t_end=1.0, dt=1e-3, speed=20.0, offsets=(0.0, 2.5, 10.0, 12.5), start=-2.0):
+    """A train of four wheels at ``speed`` m/s, the leading one at ``start`` m at t = 0."""
+    n = int(round(t_end / dt))
+    for i in range(n + 1):
+        t = i * dt
+        agg.add_wheels(t, [f"car1_w{j + 1}" for j in range(len(offsets))],
+                       [start + speed * t - o for o in offsets], [80e3 + 1e3 * j for j in range(len(offsets))],
+                       [True] * len(offsets))
+
+
+SCENARIO = {"name": "test_bridge", "length_m": 16.0, "f1_hz": 5.6, "f3_hz": 43.3, "bare_f1_hz": 5.5,
+            "limit_mps2": 3.5, "rssi": [{"position_m": 4.0, "length_m": 0.06, "amplitude_m": -0.0015}],
+            "speed_mps": 20.0, "stations": {"span_4_8": 8.0}, "track_weight_n": 1.5e5}
+
+
+def test_markers_train_entry_exit_and_each_wheel_over_the_rssi_and_the_speed():
+    agg = Aggregator(window_s=1.0, buckets=100, scenario=SCENARIO)
+    agg.add_disp("span_4_8", 0.0, 8.0, 0.0)
+    _train(agg)
+    f = agg.frame(Cursor())
+    assert f["speed_mps"] == pytest.approx(20.0, rel=1e-9)
+    assert f["scenario"]["name"] == "test_bridge" and f["scenario"]["applies"] and f["bridge_length_m"] == 16.0
+    assert "events" not in agg.frame(Cursor(epoch=0, events_seq=agg.events_seq))   # sent when they change
+    events = {(e["kind"], e["wheel"]): e["t"] for e in f["events"]}
+    assert events[("entry", 0)] == pytest.approx(0.1, abs=1e-9)              # 2 m at 20 m/s
+    for j, off in enumerate((0.0, 2.5, 10.0, 12.5)):
+        assert events[("rssi", j)] == pytest.approx((2.0 + 4.0 + off) / 20.0, abs=1e-9)
+    assert ("exit", 3) not in events                                          # the last wheel is at 5.5 m
+    _train(agg, t_end=2.0)                                       # a second run (time starts again), 2 s long
+    f = agg.frame(Cursor())
+    assert agg.epoch == 1 and [e["kind"] for e in f["events"]].count("entry") == 1
+    assert {(e["kind"], e["wheel"]): e["t"] for e in f["events"]}[("exit", 3)] == pytest.approx(1.525, abs=1e-9)
+    assert f["wheels"]["offsets"] == [0.0, 2.5, 10.0, 12.5]
+    lead = f["wheels"]["lead"]
+    assert lead["k0"] == 0 and lead["mx"][100] == pytest.approx(-2.0 + 20.0 * 1.009, abs=1e-9)   # bucket 1.00-1.01 s
+
+
+def test_a_station_of_another_bridge_drops_the_scenario_and_its_markers():
+    agg = Aggregator(window_s=1.0, buckets=100, scenario=SCENARIO)
+    agg.add_disp("span_1_9", 0.0, 2.5, 0.0)                   # not a station of the scenario
+    f = agg.frame(Cursor())
+    assert not f["scenario"]["applies"] and f["scenario"]["rssi"] == [] and f["bridge_length_m"] == 5.0
+    _train(agg)
+    events = agg.frame(Cursor())["events"]
+    assert [e["kind"] for e in events] == ["entry", "exit"]                    # no RSSI markers; off at x = 5 m
+    assert events[1]["t"] == pytest.approx((2.0 + 5.0 + 12.5) / 20.0, abs=1e-9)
+
+
+def test_interface_force_estimate_and_deflection_histories_in_the_frame():
+    agg = Aggregator(window_s=1.0, buckets=100)
+    for i in range(200):
+        agg.add_interface(i * 1e-3, 1.5e5 + 1e3 * i)
+        agg.add_disp("mid", i * 1e-3, 8.0, -1e-5 * i)
+    agg.set_estimate({"pass_number": 1, "rssi_present": True, "position_m": 4.02, "position_sigma_m": 0.01})
+    f = agg.frame(Cursor())
+    assert f["interface"]["max_n"] == 1.5e5 + 199e3 and f["interface"]["series"]["mx"][19] == pytest.approx(349.0)
+    assert f["disp"][0]["series"]["mn"][19] == pytest.approx(-1.99)                # mm
+    assert f["estimate"]["position_m"] == 4.02
+    agg.add_interface(0.0, 1.0)                                                     # a new run drops the estimate
+    assert agg.frame(Cursor())["estimate"] is None
+
+
+def test_analysis_gives_the_en1990_filtered_peak_spectrum_and_exceedances():
+    from ttbi_dashboard.analysis import AnalysisWorker, run_csv
+    from ttbi_record.signals import sensor_figures
+
+    agg = Aggregator(window_s=1.0, buckets=100, scenario=SCENARIO)
+    t = np.arange(3001) * 1e-3
+    a = 0.8 * np.sin(2 * np.pi * 5.6 * t) + 0.2 * np.sin(2 * np.pi * 150.0 * t)
+    a[1500] = 4.0                                              # one sample over the limit: raw only
+    a[2000:2100] += 3.2 * np.hanning(100)                      # a slow bump over it: raw and filtered
+    for ti, ai in zip(t, a):
+        agg.add_accel("span_4_8", float(ti), float(ai))
+    agg.add_disp("span_4_8", 0.0, 8.0, 0.0)
+    worker = AnalysisWorker(agg)
+    seen = worker.run_once()
+    assert worker.run_once(seen) == seen and worker.runs == 1              # nothing new: not again
+    cursor = Cursor()
+    an = agg.frame(cursor)["analysis"]
+    assert "analysis" not in agg.frame(cursor)                            # sent once
+    ref = sensor_figures("span_4_8", t, a, 5.6, 43.3, 3.5)
+    ch = an["channels"][0]
+    assert ch["filtered_peak"] == ref.filtered_peak and ch["peak"] == 4.0 and ch["passed"] == ref.passed
+    assert an["cutoff_hz"] == pytest.approx(43.3) and an["f1_hz"] == 5.6 and "test_bridge" in an["frequency_source"]
+    f, psd = np.array(ch["spectrum"]["f"]), np.array(ch["spectrum"]["psd"])
+    assert len(f) <= 300 and f[np.argmax(psd)] == pytest.approx(5.6, abs=0.3)
+    assert ch["dominant_hz"][0] == pytest.approx(5.6, abs=0.1)
+    raw = [e for e in an["exceedances"] if e["kind"] == "raw"]
+    assert [round(e["peak_t"], 3) for e in raw] == [1.5, pytest.approx(2.05, abs=0.01)]
+    filtered = [e for e in an["exceedances"] if e["kind"] == "EN 1990"]
+    assert len(filtered) == (0 if ref.passed else 1)
+    csv_text = run_csv(agg.samples_snapshot(), 1.0, 1.002).splitlines()
+    assert csv_text[0] == "t_s,span_4_8_acc_mps2" and len(csv_text) == 4
+    assert float(csv_text[2].split(",")[1]) == a[1001]
+    agg.add_accel("span_4_8", 0.0, 0.1)                        # a new run: the old analysis goes
+    assert agg.frame(cursor)["analysis"] is None
 
 
 # --- the web server without ROS ----------------------------------------------------------------------

@@ -1,26 +1,30 @@
 """The dashboard node: live bridge accelerometers in a browser (and optionally in Foxglove).
 
     python -m ttbi_dashboard.dashboard_node [--port 8765] [--host 127.0.0.1] [--window 2.0]
-        [--limit 3.5] [--frame-rate 20] [--bridge-length M | --scenario FILE]
-        [--foxglove-port 8766] [--ros-args -p port:=8765 ...]
+        [--scenario FILE_OR_NAME] [--limit 3.5] [--f1 HZ --f3 HZ] [--history 600] [--frame-rate 20]
+        [--bridge-length M] [--foxglove-port 8766] [--ros-args -p port:=8765 ...]
 
 Subscribes to every /ttbi/bridge/accel/<station> (sensor_msgs/Imu, found by a discovery timer:
 any station the twin or a replay publishes), /ttbi/bridge/displacement/<station>
-(geometry_msgs/PointStamped), /ttbi/contact/wheel_rail_force (ttbi_interfaces/WheelRailForces)
-and /clock, all as serialized messages (``raw=True``: a sample costs a struct unpack, not a
+(geometry_msgs/PointStamped), /ttbi/contact/wheel_rail_force (ttbi_interfaces/WheelRailForces),
+/ttbi/bridge/interface_force (ttbi_interfaces/InterfaceForce) and /clock, all as serialized
+messages (``raw=True``: a sample costs a struct unpack, not a
 Python message), reliable and transient-local (a dashboard that joins a running twin gets its
 recent history; it never slows the twin: the twin's writers keep the last 5000 and do not wait).
 
-Aggregation (aggregator.py) runs in the callbacks, under a lock; the web server (web.py,
-tornado) runs in a thread of its own and sends each browser a compact frame 20 times a
-second. The executor is spun in the main thread with ``spin_once`` (not
+It also takes the inspection's estimate from /ttbi/inspect/estimate once that topic is
+ttbi_interfaces/RssiEstimate (reliable, volatile: it matches any reliable writer).
+
+Aggregation (aggregator.py) runs in the callbacks, under a lock; the analysis of the run
+(analysis.py: EN 1990 verdict, spectra, exceedances) in a thread of its own; the web server
+(web.py, tornado) in another, sending each browser a compact frame 20 times a second. The executor is spun in the main thread with ``spin_once`` (not
 ``spin_until_future_complete``, docs/design.md "rclpy latency"). Ctrl-C or SIGTERM: the web server
 closes its sockets, the node is destroyed, exit code 0. A port already in use: exit code 2.
 
 Every option is also a ROS parameter of the same name (``port``, ``host``, ``window_s``,
 ``buckets``, ``limit_mps2``, ``frame_rate_hz``, ``stale_s``, ``bridge_length_m``, ``scenario``,
-``foxglove_port``, ``foxglove_host``, ``discovery_period_s``); a command-line option wins over
-``--ros-args -p``.
+``history_s``, ``f1_hz``, ``f3_hz``, ``foxglove_port``, ``foxglove_host``,
+``discovery_period_s``); a command-line option wins over ``--ros-args -p``.
 """
 
 from __future__ import annotations
@@ -32,22 +36,26 @@ import signal
 import sys
 import threading
 
-from ttbi_io.constants import EN1990_BALLASTED_LIMIT_MPS2
-
 # name -> (default, CLI flag, help)
 PARAMETERS = {
     "host": ("127.0.0.1", "--host", "address to bind the web server to (default 127.0.0.1: this machine only)"),
     "port": (8765, "--port", "web server port (default 8765; 0 picks a free one, printed at start)"),
-    "window_s": (2.0, "--window", "rolling window of the traces, s of simulation time (default 2.0)"),
+    "window_s": (2.0, "--window", "time range in view when following the run live, s of simulation time (default 2.0)"),
     "buckets": (800, "--buckets", "min/max buckets per window and channel (default 800)"),
-    "limit_mps2": (EN1990_BALLASTED_LIMIT_MPS2, "--limit",
-                   "deck acceleration limit, m/s^2 (default 3.5: EN 1990 A2, ballasted track; 5.0 for direct fastened)"),
+    "limit_mps2": (0.0, "--limit",
+                   "deck acceleration limit, m/s^2 (default: from --scenario, EN 1990 A2: 3.5 on ballasted track, "
+                   "5.0 direct fastened; without a scenario 3.5)"),
     "frame_rate_hz": (20.0, "--frame-rate", "frames per second to each browser (default 20)"),
     "stale_s": (2.0, "--stale", "wall s without a sample before the page says 'no data' (default 2)"),
     "bridge_length_m": (0.0, "--bridge-length",
                         "span length for the train position view, m (default: from --scenario, else from the "
                         "station positions)"),
-    "scenario": ("", "--scenario", "scenario YAML (optional): the bridge length is read from it"),
+    "scenario": ("", "--scenario", "scenario YAML or bundled name (optional): its name, bridge length, "
+                 "frequencies (EN 1990 filter, spectra) and RSSI positions are shown"),
+    "history_s": (600.0, "--history", "simulation s of a run kept for scrolling and analysis (default 600)"),
+    "f1_hz": (0.0, "--f1", "first natural frequency of the bridge, Hz, for the EN 1990 filter "
+              "(default: from --scenario, else 5.53 as scripts/analyse.sh)"),
+    "f3_hz": (0.0, "--f3", "third natural frequency of the bridge, Hz (default: from --scenario, else 47.9)"),
     "foxglove_port": (-1, "--foxglove-port",
                       "also serve the topics over the Foxglove WebSocket protocol on this port (default -1: off)"),
     "foxglove_host": ("127.0.0.1", "--foxglove-host", "address for the Foxglove server (default 127.0.0.1)"),
@@ -76,16 +84,6 @@ def split_ros_args(argv: list) -> tuple[list, list]:
     return list(argv), []
 
 
-def bridge_length_from_scenario(path: str) -> float:
-    import yaml
-    with open(path, encoding="utf-8") as f:
-        scenario = yaml.safe_load(f)
-    try:
-        return float(scenario["bridge"]["length_m"])
-    except (KeyError, TypeError, ValueError):
-        raise ValueError(f"{path}: no bridge.length_m") from None
-
-
 def _make_node_class():
     """The node class (in ttbi_dashboard.node, imported late so that ``--help`` works without
     importing rclpy)."""
@@ -104,6 +102,7 @@ def main(argv=None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
 
+    from .analysis import AnalysisWorker
     from .web import DashboardServer
 
     overrides = [Parameter(name, value=getattr(args, name)) for name in PARAMETERS
@@ -116,7 +115,7 @@ def main(argv=None) -> int:
         stop.set()
 
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = server = None
+    node = server = worker = None
     try:
         try:
             node = _make_node_class()(overrides)
@@ -124,9 +123,13 @@ def main(argv=None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         p = node.params
+        scenario = node.aggregator.scenario
         info = {"node": node.get_fully_qualified_name(), "domain_id": os.environ.get("ROS_DOMAIN_ID", "0"),
                 "bridge_length_m": node.aggregator.bridge_length_m or None,
+                "scenario": scenario["name"] if scenario else None,
                 "foxglove_port": node.foxglove.port if node.foxglove is not None else None}
+        worker = AnalysisWorker(node.aggregator, float(p["f1_hz"]) or None, float(p["f3_hz"]) or None)
+        worker.start()
         server = DashboardServer(node.aggregator, host=p["host"], port=int(p["port"]),
                                  frame_rate_hz=float(p["frame_rate_hz"]), info=info)
         try:
@@ -147,6 +150,8 @@ def main(argv=None) -> int:
         print("dashboard: stopping", flush=True)
         return 0
     finally:
+        if worker is not None:
+            worker.stop()
         if server is not None:
             server.stop()
         if node is not None:

@@ -10,15 +10,17 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
-from ttbi_interfaces.msg import WheelRailForces
-from ttbi_io.cdr import (CdrError, decode_clock, decode_imu_z, decode_point_stamped, decode_stamp,
-                         decode_wheel_rail_forces)
-from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, CLOCK_TOPIC, CLOCK_TYPE, DISPLACEMENT_TOPIC_PREFIX, IMU_TYPE,
-                               POINT_TYPE, TTBI_TOPIC_PREFIX, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, sensor_qos)
+from ttbi_interfaces.msg import InterfaceForce, RssiEstimate, WheelRailForces
+from ttbi_io.cdr import (CdrError, decode_clock, decode_imu_z, decode_interface_force, decode_point_stamped,
+                         decode_stamp, decode_wheel_rail_forces)
+from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, EN1990_BALLASTED_LIMIT_MPS2, CLOCK_TOPIC, CLOCK_TYPE, DISPLACEMENT_TOPIC_PREFIX, IMU_TYPE,
+                               INTERFACE_FORCE_TYPE, INTERFACE_TOPIC, POINT_TYPE, RSSI_ESTIMATE_TOPIC,
+                               RSSI_ESTIMATE_TYPE, TTBI_TOPIC_PREFIX, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, sensor_qos)
 from ttbi_io.msg_definitions import MessageTypeError, message_class
 
 from .aggregator import Aggregator
-from .dashboard_node import PARAMETERS, bridge_length_from_scenario
+from .dashboard_node import PARAMETERS
+from .scenario_info import scenario_info
 
 DRAIN_MAX = 500          # messages taken per callback beyond the one the executor hands over
 
@@ -26,6 +28,10 @@ DRAIN_MAX = 500          # messages taken per callback beyond the one the execut
 # peak), and the recent history of a run already going. Keep-last: a reader never makes a
 # writer wait.
 _QOS = sensor_qos()
+# The inspection's estimates: reliable, volatile (matches a volatile or a transient-local writer).
+_ESTIMATE_QOS = sensor_qos(depth=10, durability="volatile")
+ESTIMATE_FIELDS = ("pass_number", "error", "rssi_present", "score", "threshold", "position_m", "position_sigma_m",
+                   "kind", "depth_m", "depth_sigma_m", "length_m", "length_min_m", "length_max_m", "speed_mps")
 
 
 class DashboardNode(Node):
@@ -38,12 +44,15 @@ class DashboardNode(Node):
             self.declare_parameter(name, default)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
         self.params = p
-        length = float(p["bridge_length_m"])
-        if length <= 0 and p["scenario"]:
-            length = bridge_length_from_scenario(p["scenario"])
+        for name, low in (("history_s", float(p["window_s"])), ("f1_hz", 0.0), ("f3_hz", 0.0), ("limit_mps2", 0.0)):
+            if not float(p[name]) >= low:
+                raise ValueError(f"{PARAMETERS[name][1]}: got {p[name]}; at least {low:g}")
+        scenario = scenario_info(p["scenario"]) if p["scenario"] else None
+        limit = float(p["limit_mps2"]) or (scenario["limit_mps2"] if scenario else EN1990_BALLASTED_LIMIT_MPS2)
         self.aggregator = Aggregator(window_s=float(p["window_s"]), buckets=int(p["buckets"]),
-                                     limit_mps2=float(p["limit_mps2"]), stale_s=float(p["stale_s"]),
-                                     bridge_length_m=length)
+                                     limit_mps2=limit, stale_s=float(p["stale_s"]),
+                                     bridge_length_m=float(p["bridge_length_m"]), history_s=float(p["history_s"]),
+                                     scenario=scenario)
         self.foxglove = None
         if int(p["foxglove_port"]) >= 0:
             from .foxglove_bridge import FoxgloveBridge
@@ -53,6 +62,7 @@ class DashboardNode(Node):
         self.subs = {}
         self._subscribe(CLOCK_TOPIC, Clock, self.on_clock, CLOCK_TYPE)
         self._subscribe(WHEEL_FORCE_TOPIC, WheelRailForces, self.on_wheels, WHEEL_FORCES_TYPE)
+        self._subscribe(INTERFACE_TOPIC, InterfaceForce, self.on_interface, INTERFACE_FORCE_TYPE)
         self.discover()
         self.create_timer(float(p["discovery_period_s"]), self.discover)
 
@@ -97,6 +107,10 @@ class DashboardNode(Node):
                 station = topic[len(DISPLACEMENT_TOPIC_PREFIX):]
                 self._subscribe(topic, PointStamped, lambda data, s=station, tp=topic: self.on_disp(s, tp, data),
                                 POINT_TYPE)
+            elif topic == RSSI_ESTIMATE_TOPIC and RSSI_ESTIMATE_TYPE in type_names:
+                self.subs[topic] = self.create_subscription(RssiEstimate, topic, self.on_estimate, _ESTIMATE_QOS)
+                if self.foxglove is not None:
+                    self.foxglove.add_topic(topic, RSSI_ESTIMATE_TYPE)
             elif self.foxglove is not None and topic.startswith(TTBI_TOPIC_PREFIX) and len(type_names) == 1:
                 self._forward_only(topic, type_names[0])
             else:
@@ -167,6 +181,25 @@ class DashboardNode(Node):
         if all(math.isfinite(v) for v in xs) and all(math.isfinite(v) for v in fs):
             self.aggregator.add_wheels(t, ids, xs, fs, touch)
         self._fox(WHEEL_FORCE_TOPIC, data, t)
+
+    def on_interface(self, data) -> None:
+        try:
+            t, total, _, _ = decode_interface_force(data)
+        except CdrError as exc:
+            return self._bad(INTERFACE_TOPIC, exc)
+        if math.isfinite(total):
+            self.aggregator.add_interface(t, total)
+        self._fox(INTERFACE_TOPIC, data, t)
+
+    def on_estimate(self, msg) -> None:
+        """The inspection's RSSI estimate (a message object: one per train passage)."""
+        estimate = {name: getattr(msg, name) for name in ESTIMATE_FIELDS}
+        estimate["t"] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.aggregator.set_estimate({k: (v if not isinstance(v, float) or math.isfinite(v) else None)
+                                      for k, v in estimate.items()})
+        if self.foxglove is not None:
+            from rclpy.serialization import serialize_message
+            self._fox(RSSI_ESTIMATE_TOPIC, serialize_message(msg), estimate["t"])
 
     def destroy_node(self):
         if self.foxglove is not None:

@@ -3,8 +3,10 @@
 Serves exactly these paths, everything else is a 404:
 
     /                 the page (www/index.html)
-    /dashboard.js     its script        /dashboard.css   its style      /favicon.svg  its icon
+    /dashboard.js, /charts.js, /panels.js   its scripts
+    /dashboard.css    its style         /favicon.svg     its icon
     /status.json      a small health report (clients, channels, samples, run)
+    /run.csv          the run's accelerometer samples (?t0=&t1= in s: only that stretch)
     /ws               the WebSocket: frames out, a few commands in
 
 Every asset is read from the installed package at start-up; nothing comes from the internet.
@@ -26,6 +28,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import math
 import threading
 import time
 from pathlib import Path
@@ -37,6 +40,7 @@ import tornado.web
 import tornado.websocket
 
 from .aggregator import Aggregator, Cursor
+from .analysis import run_csv
 
 __all__ = ["ASSETS", "DashboardServer", "WEB_DIR"]
 
@@ -45,6 +49,8 @@ ASSETS = {
     "/": ("index.html", "text/html; charset=utf-8"),
     "/dashboard.js": ("dashboard.js", "text/javascript; charset=utf-8"),
     "/dashboard.css": ("dashboard.css", "text/css; charset=utf-8"),
+    "/charts.js": ("charts.js", "text/javascript; charset=utf-8"),
+    "/panels.js": ("panels.js", "text/javascript; charset=utf-8"),
     "/favicon.svg": ("favicon.svg", "image/svg+xml"),
 }
 MAX_CLIENT_MESSAGE = 4096          # bytes; a larger message closes that connection (not the node)
@@ -133,6 +139,32 @@ class _Status(_HostChecked):
     def get(self):
         self.set_header("Content-Type", "application/json")
         self.write(_dumps(self.server.status()))
+
+
+class _RunCsv(_HostChecked):
+    """The run's accelerometer samples as CSV (analysis.run_csv); ?t0=&t1= (s) limit the rows."""
+
+    def initialize(self, server: "DashboardServer"):
+        self.server = server
+
+    def get(self):
+        bounds = []
+        for name in ("t0", "t1"):
+            text = self.get_query_argument(name, "")
+            try:
+                value = float(text) if text else None
+                if value is not None and not math.isfinite(value):
+                    raise ValueError
+            except ValueError:
+                self.set_status(400)
+                self.set_header("Content-Type", "text/plain; charset=utf-8")
+                self.finish(f"error: {name}: got {text[:40]!r}; a time in s\n")
+                return
+            bounds.append(value)
+        agg = self.server.aggregator
+        self.set_header("Content-Type", "text/csv; charset=utf-8")
+        self.set_header("Content-Disposition", f'attachment; filename="ttbi-run{agg.epoch}.csv"')
+        self.write(run_csv(agg.samples_snapshot(), *bounds))
 
 
 class _Socket(tornado.websocket.WebSocketHandler, _HostChecked):
@@ -235,7 +267,8 @@ class DashboardServer:
 
     # -------------------------------------------------------------- lifecycle
     def _app(self) -> tornado.web.Application:
-        handlers = [(r"/ws", _Socket, {"server": self}), (r"/status\.json", _Status, {"server": self})]
+        handlers = [(r"/ws", _Socket, {"server": self}), (r"/status\.json", _Status, {"server": self}),
+                    (r"/run\.csv", _RunCsv, {"server": self})]
         for path, (body, ctype) in self._assets.items():
             handlers.append((_exact(path), _Asset,
                              {"body": body, "content_type": ctype}))
