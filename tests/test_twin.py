@@ -58,14 +58,14 @@ def wait_for_line(procs, name: str, text: str, timeout_s: float = UP_TIMEOUT_S) 
 
 
 def start_twin(procs, scenario: Path, domain: int, out: Path, order=("vehicle", "track_bridge", "coordinator"),
-               one_by_one=False, coordinator_params=None, prefix="", env=None, node_env=None):
+               one_by_one=False, coordinator_params=None, prefix="", env=None, node_env=None, node_params=None):
     """Start the three processes in ``order``; with ``one_by_one`` each only once the one before
-    is up (UP_LINES). ``node_env`` is the environment of the vehicle and track-bridge nodes
-    (default: ``env``, default ros_env(domain))."""
+    is up (UP_LINES). ``node_env`` and ``node_params`` are the environment and ROS parameters of
+    the vehicle and track-bridge nodes (default: ``env``, default ros_env(domain); none)."""
     env = env or ros_env(domain)
     started = {}
     for kind in order:
-        params = {"output": out, **(coordinator_params or {})} if kind == "coordinator" else None
+        params = {"output": out, **(coordinator_params or {})} if kind == "coordinator" else node_params
         own_env = env if kind == "coordinator" else (node_env or env)
         started[kind] = procs.start(prefix + kind, node_command(kind, scenario, params), own_env)
         if one_by_one:
@@ -150,8 +150,9 @@ def start_listener(procs, tmp_path, domain: int, ref: dict) -> Path:
     listener_file = tmp_path / "listener.py"
     listener_file.write_text(SUBSCRIBER)
     received = tmp_path / "received.json"
-    samples, steps = ref["sample_t_s"].size, ref["wheel_force_N"].shape[0]
-    expected = {"acc": samples, "disp": samples, "body": samples, "clock": samples, "force": steps}
+    samples = ref["sample_t_s"].size
+    # the wheel-rail forces at every sample too (the coordinator's default wheel_forces:=sample)
+    expected = {"acc": samples, "disp": samples, "body": samples, "clock": samples, "force": samples}
     procs.start("listener", [sys.executable, str(listener_file), str(RUN_TIMEOUT_S), str(received),
                              json.dumps(expected)], ros_env(domain))
     wait_for_line(procs, "listener", "listening")
@@ -179,9 +180,12 @@ def test_sensor_topics_reach_an_outside_subscriber_stamped_in_simulation_time(pr
     assert all(d[2] == 12.5 for d in got["disp"])                               # station x, m
     assert np.allclose([b[1] for b in got["body"]], ref["body_acc_mps2"][:, 0], rtol=0, atol=1e-12)
     assert np.allclose(got["clock"], ref["sample_t_s"], atol=1e-9)
+    # one force message per sample: the static start at t = 0, then the step that ended at each sample
     forces = np.array([f[1] for f in got["force"]])
-    assert forces.size == ref["wheel_force_N"].shape[0]
-    assert np.allclose(forces, ref["wheel_force_N"][:, 0], rtol=1e-12)
+    assert forces.size == ref["sample_t_s"].size == ref["wheel_force_N"].shape[0] + 1
+    assert np.allclose([f[0] for f in got["force"]], ref["sample_t_s"], atol=1e-9)
+    assert np.allclose(ref["step_t_s"], ref["sample_t_s"][1:], atol=1e-12)     # here every step ends at a sample
+    assert np.allclose(forces[1:], ref["wheel_force_N"][:, 0], rtol=1e-12)
 
 
 def test_sensor_noise_is_seeded_and_only_on_the_published_values(procs, tmp_path):

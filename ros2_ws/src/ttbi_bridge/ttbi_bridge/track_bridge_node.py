@@ -1,7 +1,7 @@
 """The track-bridge node of the twin: track and bridge behind the TrackBridgeStep service.
 
     python -m ttbi_bridge.track_bridge_node --ros-args -p scenario:=/path/to/scenario.yaml \\
-        [-p accel_noise_std_mps2:=0.0 -p disp_noise_std_m:=0.0 -p noise_seed:=0]
+        [-p accel_noise_std_mps2:=0.0 -p disp_noise_std_m:=0.0 -p noise_seed:=0] [-p transport:=waitset|executor]
 
 Serves /ttbi/track_bridge/step (the track-bridge side of the STM exchange, docs/design.md) and
 /ttbi/track_bridge/handshake, and publishes the simulated bridge sensors at every sample the
@@ -9,7 +9,10 @@ coordinator commits (sensors.sample_rate_Hz in simulation time):
 /ttbi/bridge/accel/<station> (sensor_msgs/Imu), /ttbi/bridge/displacement/<station>
 (geometry_msgs/PointStamped) and /ttbi/bridge/interface_force (ttbi_interfaces/InterfaceForce).
 Optional Gaussian sensor noise (seeded) is added to what is published; the coordinator always
-receives the noise-free values. A thin adapter: the physics is ttbi_bridge.track_bridge_model.
+receives the noise-free values. With ``transport`` waitset (default) the same step requests also
+come as raw bytes over the lockstep topics, served without rclpy's executor, and the sensor
+messages are made and published after the answer has gone out, while the coordinator iterates
+(ttbi_twin.lockstep). A thin adapter: the physics is ttbi_bridge.track_bridge_model.
 """
 
 from __future__ import annotations
@@ -26,10 +29,11 @@ from ttbi_io.constants import (INTERFACE_TOPIC, TRACK_BRIDGE_HANDSHAKE_SERVICE, 
                                accel_topic, displacement_topic)
 from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_indices, as_numpy,
                                  create_sensor_publisher, float_array, guarded_step, load_node_scenario,
-                                 spin_node, warm_up_kernels)
+                                 warm_up_kernels)
 from ttbi_io.sample_messages import bridge_sample_messages
 from ttbi_interfaces.msg import InterfaceForce
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep
+from ttbi_twin.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
 
 from .track_bridge_model import TrackBridgeModel
 from .track_bridge_scenario import parse_bridge, parse_sensors, parse_track
@@ -41,6 +45,8 @@ class TrackBridgeNode(Node):
     def __init__(self):
         super().__init__("ttbi_track_bridge")
         scenario, self.scenario_sha256 = load_node_scenario(self)
+        self.transport = declare_transport(self)
+        self.deferred = [] if self.transport == TRANSPORT_WAITSET else None    # samples to publish after the reply
         self.declare_parameter("accel_noise_std_mps2", 0.0)
         self.declare_parameter("disp_noise_std_m", 0.0)
         self.declare_parameter("noise_seed", 0)
@@ -118,6 +124,19 @@ class TrackBridgeNode(Node):
         response.station_acc_mps2 = float_array(r["acc_mps2"])
         response.station_disp_m = float_array(r["disp_m"])
         response.interface_forces_n = float_array(r["interface_forces_N"])
+        if self.deferred is not None:
+            self.deferred.append((t_s, r))
+        else:
+            self._publish_readings(t_s, r)
+
+    def publish_after_reply(self) -> None:
+        """Publish the samples of the request just answered (lockstep transport: off the critical path)."""
+        while self.deferred:
+            self._publish_readings(*self.deferred.pop(0))
+
+    def _publish_readings(self, t_s: float, r: dict) -> None:
+        """The sensor messages of one sample (readings ``r``, noise added here, seeded)."""
+        m = self.model
         acc, disp = r["acc_mps2"], r["disp_m"]
         if self.acc_noise > 0.0:
             acc = acc + self.rng.normal(0.0, self.acc_noise, acc.size)
@@ -147,7 +166,7 @@ def throw_away_steps(model: TrackBridgeModel) -> None:
 
 
 def main(args=None) -> int:
-    return spin_node(TrackBridgeNode, args)
+    return spin_lockstep_node(TrackBridgeNode, TrackBridgeStep, "track_bridge", args)
 
 
 if __name__ == "__main__":

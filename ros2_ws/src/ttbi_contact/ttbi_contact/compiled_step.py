@@ -29,15 +29,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ttbi_bridge.rail_interface import add_point_loads, interface_tables
+from ttbi_bridge.rail_interface import InterfaceTables, RailLine, add_point_loads, interface_tables
 from ttbi_bridge.track_bridge_model import InterfaceBlock, TrackKernelInputs, interface_block
 from ttbi_common.newmark import StateArrays, dense_step, newmark_update, sparse_step
 from ttbi_vehicle.vehicle_model import VehicleKernelInputs
 
 from .contact_model import zone_tables
 from .irregularity import rail_profile_heights
-from .kernel_packs import (ContactInputs, ContactPoints, IterationControls, IterationResult, Predictions, StepResult,
-                           pack_as_plain, unpack_as)
+from .kernel_packs import (ContactInputs, ContactLaw, ContactPoints, IterationControls, IterationResult, Predictions,
+                           StepResult, ZoneTables, pack_as_plain, unpack_as)
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 
 NOT_RAIL_DOFS = -3      # an interface DOF that is not a rail DOF (a broken rail line table)
@@ -81,8 +81,10 @@ def compiled_step(vehicle, vehicle_state, track, track_state, dt, t_next, contac
 
 
 @njit(cache=True)
-def _step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls, last_interface):
-    """compiled_step on its packs."""
+def _prepare(track_line, rail_flexibility, rail_position, t_next, contact, forces, points, last_interface):
+    """Steps 0-2 of the module doc: wheel positions, zones and irregularity, the rail interface
+    and its predictor loads, G. Returns (failed: 0 or OUTSIDE_INTERFACE or NOT_RAIL_DOFS, zones,
+    irregularity, interface, b_pred, G, wheel_x)."""
     # 0. Wheel positions, detection zones and the irregularity at their samples.
     wheel_x = contact.wheel_x0_m + contact.speed_mps * t_next
     zones = zone_tables(wheel_x, contact.zones)
@@ -91,15 +93,24 @@ def _step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, force
     rail_profile_heights(samples, contact.profile, irregularity)
 
     # 1. The rail interface and its loads under the predicted forces.
-    interface = interface_tables(track.line, samples, points.x_m)
+    interface = interface_tables(track_line, samples, points.x_m)
     dofs = interface.dofs
     b_pred = np.zeros(dofs.size)
     outside = add_point_loads(interface, points.x_m, forces[points.wheel] * points.share, 1.0, b_pred)
     failed = (OUTSIDE_INTERFACE if outside else 0)
     # 2. G on the interface DOFs (the last one if the DOFs did not change).
-    G = interface_block(track.rail_flexibility, track.rail_position, dofs, last_interface.dofs, last_interface.G)
+    G = interface_block(rail_flexibility, rail_position, dofs, last_interface.dofs, last_interface.G)
     if G.shape[0] != dofs.size:
         failed = NOT_RAIL_DOFS
+    return failed, zones, irregularity, interface, b_pred, G, wheel_x
+
+
+@njit(cache=True)
+def _step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls, last_interface):
+    """compiled_step on its packs."""
+    failed, zones, irregularity, interface, b_pred, G, wheel_x = _prepare(
+        track.line, track.rail_flexibility, track.rail_position, t_next, contact, forces, points, last_interface)
+    dofs = interface.dofs
     if failed != 0:
         unchanged = IterationResult(failed, forces, b_pred, points.x_m, forces, points.wheel, points.x_m,
                                     points.share, forces)
@@ -126,3 +137,29 @@ def _step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, force
     tu = sparse_step(tn, ts.u, ts.v, ts.a, t_predictor, True, _NO_LOAD, dofs, result.interface_loads_N)
     tv, ta = newmark_update(ts.u, ts.v, ts.a, tu, tn.beta, tn.gamma, dt)
     return StepResult(result, StateArrays(vu, vv, va), StateArrays(tu, tv, ta), InterfaceBlock(dofs, G), wheel_x)
+
+
+# ---------------------------------------------------------------------------- the step split at the exchange
+# For subsystems behind services (the twin's coordinator: step_paths.SplitCompiledPath) the step
+# is the same kernels in two compiled calls around the exchange of step 3: what the tentative
+# steps need (steps 0-2), then the iteration (step 4); the commits travel with the next exchange.
+
+@njit(cache=True)
+def prepare_exchange(track_line, rail_flexibility, rail_position, t_next, contact, forces, points, last_interface):
+    """Steps 0-2 (``_prepare``) from plain tuples (``track_line``: a RailLine, ``contact`` a
+    ContactInputs, ``points`` ContactPoints, ``last_interface`` an InterfaceBlock); returns
+    (failed, zones, irregularity, interface, b_pred, G, wheel_x) with the packs as plain tuples."""
+    failed, zones, irregularity, interface, b_pred, G, wheel_x = _prepare(
+        unpack_as(RailLine, track_line), rail_flexibility, rail_position, t_next, unpack_as(ContactInputs, contact),
+        forces, unpack_as(ContactPoints, points), unpack_as(InterfaceBlock, last_interface))
+    return failed, pack_as_plain(zones), irregularity, pack_as_plain(interface), b_pred, G, wheel_x
+
+
+@njit(cache=True)
+def iterate_exchanged(zones, irregularity, interface, predictions, law, points, controls):
+    """Step 4 (stm_iteration.iterate_step) on the subsystems' answers, from plain tuples
+    (kernel_packs.ZoneTables, InterfaceTables, Predictions, ContactLaw, ContactPoints,
+    IterationControls); returns the kernel_packs.IterationResult as a plain tuple."""
+    return pack_as_plain(iterate_step(unpack_as(ZoneTables, zones), irregularity, unpack_as(InterfaceTables, interface),
+                                      unpack_as(Predictions, predictions), unpack_as(ContactLaw, law),
+                                      unpack_as(ContactPoints, points), unpack_as(IterationControls, controls)))

@@ -12,6 +12,10 @@ The STM solver (stm.StaggeredTimeMarching) picks one of them once, when it is bu
 - ``OverlappedPath`` (``STEP_OVERLAPPED``): the method path for subsystems behind services
   (subsystems.RemoteVehicle, RemoteTrackBridge: the twin's ROS 2 proxies), whose tentative
   steps are asked for together and answered in parallel;
+- ``SplitCompiledPath`` (``STEP_SPLIT``): the compiled step's kernels for subsystems behind
+  services, in two compiled calls around the exchange (compiled_step.prepare_exchange, then
+  compiled_step.iterate_exchanged), so that the only Python of a step is the exchange; both
+  tentative steps asked for together as on the overlapped path (the twin's coordinator);
 - ``PrescribedPath``: prescribed forces (contact kind ``prescribed``, the moving force) take no
   iteration: the forces at the wheels' positions are committed. It is the path of every
   scenario with prescribed contact, whatever was asked for.
@@ -24,44 +28,47 @@ from __future__ import annotations
 
 import numpy as np
 
+from ttbi_bridge.track_bridge_model import NO_INTERFACE, InterfaceBlock
 from ttbi_common.newmark import plain_tuples
 
-from .compiled_step import NOT_RAIL_DOFS, compiled_step
-from .kernel_packs import (ContactInputs, ContactPoints, IterationControls, Predictions, ProfileTables, StepResult,
-                           unpack_as)
+from .compiled_step import NOT_RAIL_DOFS, compiled_step, iterate_exchanged, prepare_exchange
+from .kernel_packs import (ContactInputs, ContactPoints, IterationControls, IterationResult, Predictions, ProfileTables,
+                           StepResult, unpack_as)
 from .stm_iteration import OUTSIDE_INTERFACE, iterate_step
 from .subsystems import (CompiledTrackBridge, CompiledVehicle, RemoteTrackBridge, RemoteVehicle,
                          TrackBridgeSubsystem, VehicleSubsystem)
 
-__all__ = ["STEP_COMPILED", "STEP_METHODS", "STEP_OVERLAPPED", "STEP_PRESCRIBED", "NOT_RAIL_DOFS",
-           "OUTSIDE_INTERFACE", "CompiledPath", "MethodPath", "OverlappedPath", "PrescribedPath",
+__all__ = ["STEP_COMPILED", "STEP_METHODS", "STEP_OVERLAPPED", "STEP_SPLIT", "STEP_PRESCRIBED", "NOT_RAIL_DOFS",
+           "OUTSIDE_INTERFACE", "CompiledPath", "MethodPath", "OverlappedPath", "SplitCompiledPath", "PrescribedPath",
            "choose_step_path"]
 
 STEP_COMPILED = "compiled"
 STEP_METHODS = "methods"
 STEP_OVERLAPPED = "overlapped"
+STEP_SPLIT = "split"
 STEP_PRESCRIBED = "prescribed"
 
 
 def choose_step_path(vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact, profile,
                      name: str | None = None):
     """The step path of a solver, once: prescribed forces take the prescribed path; otherwise
-    ``name`` (STEP_COMPILED, STEP_METHODS, STEP_OVERLAPPED), or when None the compiled step
-    for two in-process models, the overlapped one for two subsystems behind services, else the
-    method path. A path the subsystems cannot take is a TypeError naming what they lack."""
+    ``name`` (STEP_COMPILED, STEP_METHODS, STEP_OVERLAPPED, STEP_SPLIT), or when None the
+    compiled step for two in-process models, the split compiled one for two subsystems behind
+    services, else the method path. A path the subsystems cannot take is a TypeError naming what they lack."""
     if contact.kind == "prescribed":
         return PrescribedPath(vehicle, track, contact)
     compiled = isinstance(vehicle, CompiledVehicle) and isinstance(track, CompiledTrackBridge)
     remote = isinstance(vehicle, RemoteVehicle) and isinstance(track, RemoteTrackBridge)
     if name is None:
-        name = STEP_COMPILED if compiled else STEP_OVERLAPPED if remote else STEP_METHODS
+        name = STEP_COMPILED if compiled else STEP_SPLIT if remote else STEP_METHODS
     if name == STEP_COMPILED and not compiled:
         raise TypeError("the compiled step needs two models of this process (subsystems.CompiledVehicle and "
                         f"CompiledTrackBridge), not {type(vehicle).__name__} and {type(track).__name__}")
     if name == STEP_OVERLAPPED and not remote:
         raise TypeError("the overlapped step needs two subsystems behind services (subsystems.RemoteVehicle and "
                         f"RemoteTrackBridge), not {type(vehicle).__name__} and {type(track).__name__}")
-    paths = {STEP_COMPILED: CompiledPath, STEP_METHODS: MethodPath, STEP_OVERLAPPED: OverlappedPath}
+    paths = {STEP_COMPILED: CompiledPath, STEP_METHODS: MethodPath, STEP_OVERLAPPED: OverlappedPath,
+             STEP_SPLIT: SplitCompiledPath}
     if name not in paths:
         raise ValueError(f"step path {name!r}: expected one of {sorted(paths)}")
     return paths[name](vehicle, track, contact, profile)
@@ -137,6 +144,65 @@ class OverlappedPath(MethodPath):
         pending_vehicle = self.vehicle.predict_async(step, dt, forces)
         pending_track = self.track.predict_async(step, dt, interface_dofs, interface_loads)
         return pending_vehicle.result(), pending_track.result()
+
+
+class SplitCompiledPath(MethodPath):
+    """The compiled step's kernels around the exchange with the subsystems (module doc).
+
+    The fixed facts come from the subsystems' step-size contexts (``step_context(dt)``: the
+    models', or for the twin's proxies their local copies'): the rail line, the rail
+    flexibility and each DOF's row in it, the wheel flexibility D. Subsystems with
+    ``predict_async`` are asked for both tentative steps at once; others one after the other.
+    """
+
+    name = STEP_SPLIT
+
+    def __init__(self, vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact, profile):
+        super().__init__(vehicle, track, contact, profile)
+        self._contact_arguments = plain_tuples(ContactInputs(
+            vehicle.wheel_positions_m(0.0), vehicle.speed_mps, contact.zone_inputs,
+            ProfileTables(*profile.kernel_tables()), contact.kernel_law))
+        self._law = plain_tuples(contact.kernel_law)
+        self._by_dt = {}         # dt -> [rail line, rail flexibility, rail positions, D, last InterfaceBlock]
+        self._overlap = isinstance(vehicle, RemoteVehicle) and isinstance(track, RemoteTrackBridge)
+
+    def _fixed(self, dt: float) -> list:
+        fixed = self._by_dt.get(dt)
+        if fixed is None:
+            track = self.track.step_context(dt).kernel_inputs
+            fixed = self._by_dt[dt] = [plain_tuples(track.line), track.rail_flexibility, track.rail_position,
+                                       self.vehicle.wheel_flexibility_m_per_N(dt), NO_INTERFACE]
+        return fixed
+
+    def predictions(self, step: int, dt: float, forces, interface_dofs, interface_loads):
+        if not self._overlap:
+            return super().predictions(step, dt, forces, interface_dofs, interface_loads)
+        # The track-bridge's first: its step is the longer one.
+        pending_track = self.track.predict_async(step, dt, interface_dofs, interface_loads)
+        pending_vehicle = self.vehicle.predict_async(step, dt, forces)
+        return pending_vehicle.result(), pending_track.result()
+
+    def iterate(self, step: int, t_next: float, dt: float, forces, points: ContactPoints,
+                controls: IterationControls):
+        """What MethodPath.iterate does and returns, its local parts compiled."""
+        fixed = self._fixed(dt)
+        line, flexibility, position, D, last = fixed
+        plain_points = tuple(points)
+        failed, zones, irregularity, interface, b_pred, G, wheel_x = prepare_exchange(
+            line, flexibility, position, t_next, self._contact_arguments, forces, plain_points, tuple(last))
+        dofs = interface[0]
+        if failed != 0:
+            return IterationResult(failed, forces, b_pred, points.x_m, forces, points.wheel, points.x_m,
+                                   points.share, forces), wheel_x
+        fixed[4] = InterfaceBlock(dofs, G)
+        y_pred, q_pred = self.predictions(step, dt, forces, dofs, b_pred)
+        result = unpack_as(IterationResult, iterate_exchanged(
+            zones, irregularity, interface, (y_pred, forces.copy(), D, q_pred, b_pred, G), self._law, plain_points,
+            tuple(controls)))
+        if result.iterations > 0:
+            self.vehicle.commit(step, dt, result.forces_N)
+            self.track.commit(step, dt, dofs, result.interface_loads_N)
+        return result, wheel_x
 
 
 class CompiledPath:

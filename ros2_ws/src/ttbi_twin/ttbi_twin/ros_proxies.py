@@ -15,8 +15,9 @@ Round trips are what sets the twin's speed, so there is one per time step (ttbi_
   n + 1 (``commit_before``), and so does a sensor sample of step n: the node publishes it
   and returns the readings with that answer (``SampleLater``). Only at the end of the run,
   or where no prediction follows (prescribed forces), does a commit go out on its own;
-- waiting spins the executor with ``spin_once`` (docs/design.md: spin_until_future_complete slows
-  down call after call).
+- the link is a ``ServiceLink`` (the step services through rclpy's executor, waiting with
+  ``spin_once``: docs/design.md, spin_until_future_complete slows down call after call) or a
+  ttbi_twin.lockstep.TopicLink (the same fields as raw bytes over a topic pair, no executor).
 A node that stops answering ends the run within ``call_timeout_s`` with ``PeerLost`` naming it.
 """
 
@@ -46,15 +47,25 @@ class ServiceLink:
         self.call_timeout_s = call_timeout_s
         self.client = node.create_client(srv_type, service)
 
+    def new_request(self):
+        return self.srv_type.Request()
+
     def send(self, request) -> "PendingCall":
         return PendingCall(self, self.client.call_async(request), request)
 
     def call(self, request):
         return self.send(request).response()
 
+    def wait_a_little(self) -> None:
+        self.executor.spin_once(timeout_sec=0.05)
+
+    def cancel(self, future) -> None:
+        self.client.remove_pending_request(future)
+
 
 class PendingCall:
-    """A request on its way; ``response()`` waits for it (spinning the executor).
+    """A request on its way; ``response()`` waits for it (``link.wait_a_little()``: spinning the
+    executor, or waiting on the lockstep topics' wait set, ttbi_twin.lockstep.TopicLink).
 
     The call timeout counts the time spent waiting for the answer, from the first
     ``response()``: the coordinator's own work between sending a request and waiting for it
@@ -77,9 +88,9 @@ class PendingCall:
         link = self.link
         waiting_since = time.monotonic()
         while not self.future.done():
-            link.executor.spin_once(timeout_sec=0.05)
+            link.wait_a_little()
             if not self.future.done() and time.monotonic() - waiting_since > link.call_timeout_s:
-                link.client.remove_pending_request(self.future)
+                link.cancel(self.future)
                 raise PeerLost(f"the {link.peer} node did not answer {link.service} within {link.call_timeout_s:g} s "
                                f"(step {self.request.step}, mode {self.request.mode}; sent "
                                f"{time.monotonic() - self.sent:.1f} s before): it stopped or hangs")
@@ -147,7 +158,7 @@ class _LockstepProxy:
         self.pending = None
 
     def _request(self, mode, **fields):
-        request = self.SERVICE.Request()
+        request = self.link.new_request()
         request.mode = mode
         for key, value in fields.items():
             setattr(request, key, value)
@@ -299,6 +310,11 @@ class TrackBridgeProxy(_LockstepProxy):
 
     def interface_flexibility(self, dt: float, interface_dofs) -> np.ndarray:
         return self.local.interface_flexibility(dt, interface_dofs)
+
+    def step_context(self, dt: float):
+        """The local model's fixed facts for step size dt (rail line and flexibility: the
+        coordinator's compiled kernels take them, step_paths.SplitCompiledPath)."""
+        return self.local.step_context(dt)
 
     def predict_async(self, step, dt, interface_dofs, interface_loads_N):
         return self._predict_async(step, dt, "interface_disp_m", interface_dofs=index_array(interface_dofs),

@@ -1,7 +1,7 @@
 """Run the whole digital twin on one scenario: three nodes in three processes over DDS.
 
     python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
-                                [--peer-timeout S] [--call-timeout S]
+                                [--peer-timeout S] [--call-timeout S] [--transport waitset|executor]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
 could equally run on other hosts of the same DDS domain: scripts/start_node.sh), waits for
@@ -44,6 +44,8 @@ from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_io.bag_metadata import set_bag_custom_data
 from ttbi_contact.run_output import bag_custom_data
 from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
+
+from .lockstep import DEFAULT_TRANSPORT, TRANSPORTS
 
 RECORDER_MODULE = "ttbi_record.recorder"
 REPAIR_MODULE = "ttbi_record.repair"
@@ -218,6 +220,9 @@ def _parse_args(argv):
     parser.add_argument("--peer-timeout", type=float, default=300.0,
                         help="s to wait for the nodes to appear (default 300: on a busy machine a node can take minutes to load its kernels)")
     parser.add_argument("--call-timeout", type=float, default=5.0, help="s before a silent node counts as lost")
+    parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
+                        help="how the lockstep exchange travels: waitset (default; raw bytes over a topic pair per "
+                             "node, no executor) or executor (the step services through rclpy's executor)")
     parser.add_argument("--log-dir", default=None, help="where the nodes' logs go (default: OUTPUT-logs)")
     parser.add_argument("--accel-noise", type=float, default=0.0,
                         help="std of the Gaussian noise on the published deck accelerations, m/s^2")
@@ -275,8 +280,8 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
     recording = None
     try:
         tools = _start_tools(args, scenario, out, logs, env)
-        node_params = {"vehicle": None,
-                       "track_bridge": {"accel_noise_std_mps2": float(args.accel_noise),
+        node_params = {"vehicle": {"transport": args.transport},
+                       "track_bridge": {"accel_noise_std_mps2": float(args.accel_noise), "transport": args.transport,
                                         "disp_noise_std_m": float(args.disp_noise), "noise_seed": args.noise_seed}}
         for kind in ("vehicle", "track_bridge"):
             log = open(logs / f"{kind}.log", "w")
@@ -285,7 +290,8 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
         coordinator = subprocess.Popen(
             node_command("coordinator", scenario, {"output": out, "pace": args.pace,
                                                    "peer_timeout_s": args.peer_timeout,
-                                                   "call_timeout_s": args.call_timeout}), env=env)
+                                                   "call_timeout_s": args.call_timeout,
+                                                   "transport": args.transport}), env=env)
         _wait_for_coordinator(coordinator, tools.get("recorder"), out / "bag", interrupted)
         code = _report_coordinator(coordinator.returncode, out)
     finally:

@@ -1,20 +1,25 @@
-"""Benchmark of the twin: lockstep latency and real-time factor.
+"""Benchmark of the twin against the in-process runner, interleaved, on the default scenario.
 
-    python -m ttbi_twin.twin_benchmark [--exchanges 10000] [--domain-id N] [--skip-run]
+    python -m ttbi_twin.twin_benchmark [--rounds 2] [--exchanges N] [--transport waitset|executor]
+                                       [--record] [--domain-id N] [SCENARIO]
 
-1. Lockstep exchange latency: starts the vehicle and track-bridge nodes on the default
-   scenario, puts them in the static start state, then times N exchanges of the STM loop
-   (both predictions in parallel, the previous commit riding along), and reports p50, p99
-   and the median of each tenth of the run, which shows whether latency grows with the run.
-2. Real-time factor: the whole twin on the default scenario (three processes) and the
-   in-process runner on the same scenario, in the same run.
-Run it on a quiet machine; numbers go into BENCHMARKS.md by hand.
+Starts the vehicle and track-bridge nodes once (separate processes, as the twin does) and runs
+the coordinator in this process (ttbi_twin.coordinator_node.CoordinatorNode: the same handshake,
+transport, step path, /clock and wheel-force publishing). Then, ``--rounds`` times: the scenario
+in process (physics only, ttbi_contact.runner.run_simulation on this process's models), then the
+same scenario through the twin (a new static start on the nodes each round). Prints per round
+and in all: wall time of each, their ratio (twin / in-process), and the lockstep exchange (one
+per step: both tentative steps asked for and answered, the previous commit riding along) p50,
+p99, max and the median of each tenth of all exchanges, which shows whether latency grows over
+a long run. ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its in-process
+round, until N exchanges are timed. ``--record`` also runs the recorder on the nodes' topics
+(as scripts/run_twin.sh does). Numbers go into BENCHMARKS.md by hand, with machine and date.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -22,105 +27,137 @@ import time
 from pathlib import Path
 
 import numpy as np
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 
 from ttbi_common.machine import cpu_model
 from ttbi_common.scenario import load_scenario_file
-from ttbi_io.constants import TRACK_BRIDGE_STEP_SERVICE, VEHICLE_STEP_SERVICE
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
-from ttbi_contact.step_paths import STEP_OVERLAPPED
-from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
+from ttbi_contact.step_paths import STEP_SPLIT
 
-from .ros_proxies import LockstepExchange, ServiceLink, TrackBridgeProxy, VehicleProxy
-from .twin import node_command, stop_process, twin_environment
+from .lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from .twin import RECORDER_MODULE, node_command, stop_process, twin_environment
 
 
-def exchange_latency(scenario: Path, n_exchanges: int, env: dict) -> np.ndarray:
-    """Seconds per lockstep exchange, for n_exchanges consecutive exchanges."""
-    nodes = [subprocess.Popen(node_command(kind, scenario), env=env, stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL) for kind in ("vehicle", "track_bridge")]
-    import os
-    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    rclpy.init()
-    try:
-        node = rclpy.create_node("ttbi_twin_benchmark")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        sim = build_simulation(load_scenario_file(scenario))
-        exchange = LockstepExchange()
-        links = [ServiceLink(node, executor, VehicleStep, VEHICLE_STEP_SERVICE, "vehicle", 10.0),
-                 ServiceLink(node, executor, TrackBridgeStep, TRACK_BRIDGE_STEP_SERVICE, "track-bridge", 10.0)]
-        deadline = time.monotonic() + 60
-        while not all(link.client.service_is_ready() for link in links):
-            if time.monotonic() > deadline:
-                raise RuntimeError("the nodes did not appear within 60 s")
-            executor.spin_once(timeout_sec=0.05)
-        vehicle = VehicleProxy(sim.vehicle, links[0], exchange)
-        track = TrackBridgeProxy(sim.track_bridge, links[1], exchange)
-        stm = sim.marching(STEP_OVERLAPPED, vehicle=vehicle, track_bridge=track)
-        state = stm.static_start()
-        dt = sim.solver.coarse_step_s
-        zones = sim.contact.zones(sim.vehicle.wheel_positions_m(0.0))
-        rail = track.rail_interface(zones.samples, state.point_x_m)
-        loads = rail.load_vector(state.point_x_m, state.point_force_N)
-        times = np.empty(n_exchanges)
-        for n in range(1, n_exchanges + 1):
-            t0 = time.perf_counter()
-            pv = vehicle.predict_async(n, dt, state.wheel_force_N)
-            pt = track.predict_async(n, dt, rail.dofs, loads)
-            pv.result()
-            pt.result()
-            times[n - 1] = time.perf_counter() - t0
-            vehicle.commit(n, dt, state.wheel_force_N)
-            track.commit(n, dt, rail.dofs, loads)
-        node.destroy_node()
-        return times
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
-        for proc in nodes:
-            stop_process(proc)
+def _in_process_round(scenario: dict) -> float:
+    """Wall time (s) of the physics-only in-process run (model built before the clock starts)."""
+    sim = build_simulation(scenario)
+    t0 = time.perf_counter()
+    result = run_simulation(sim)
+    wall = time.perf_counter() - t0
+    if not result.summary["complete"]:
+        raise RuntimeError(f"the in-process run did not complete: {result.summary.get('error')}")
+    return wall
+
+
+def _twin_round(node) -> tuple:
+    """(wall time s, exchange times s) of one run of the scenario through the nodes."""
+    sim = node.sim
+    sim.stm = sim.marching(STEP_SPLIT)
+    path = sim.stm.path
+    times = []
+    exchange = path.predictions
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        answer = exchange(*args)
+        times.append(time.perf_counter() - t0)
+        return answer
+
+    path.predictions = timed
+    t0 = time.perf_counter()
+    result = run_simulation(sim, None, write_bag=False, listeners=[node])
+    node.exchange.flush()
+    if node.hub is not None:
+        node.hub.run_idle()
+    wall = time.perf_counter() - t0
+    if not result.summary["complete"]:
+        raise RuntimeError(f"the twin run did not complete: {result.summary.get('error')}")
+    return wall, np.array(times)
+
+
+def _coordinator(scenario_path: Path, transport: str):
+    """The coordinator node in this process, connected to the nodes (rclpy initialised here)."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from .coordinator_node import CoordinatorNode
+
+    rclpy.init(args=["--ros-args", "-p", f"scenario:={scenario_path}", "-p", f"transport:={transport}",
+                     "-p", "peer_timeout_s:=600.0", "-p", "call_timeout_s:=60.0"])
+    node = CoordinatorNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.connect(executor)
+    return node
+
+
+def _stats(times_ms: np.ndarray) -> str:
+    return (f"p50 {np.percentile(times_ms, 50):.3f} ms, p99 {np.percentile(times_ms, 99):.3f} ms, "
+            f"max {times_ms.max():.2f} ms")
+
+
+def _report(rounds: list, exchanges_ms: np.ndarray, sim_t: float) -> None:
+    local = np.array([r[0] for r in rounds])
+    twin = np.array([r[1] for r in rounds])
+    for k, (a, b, n) in enumerate(rounds):
+        print(f"round {k + 1}: in-process {a:.2f} s, twin {b:.2f} s ({n} exchanges), twin / in-process {b / a:.2f}")
+    print(f"in-process: median {np.median(local):.2f} s wall for {sim_t:.3f} s simulated "
+          f"(real-time factor {sim_t / np.median(local):.2f})")
+    print(f"twin:       median {np.median(twin):.2f} s wall (real-time factor {sim_t / np.median(twin):.2f}); "
+          f"twin / in-process: median of the rounds' ratios {np.median(twin / local):.2f}, "
+          f"of the medians {np.median(twin) / np.median(local):.2f}")
+    print(f"lockstep exchange, {exchanges_ms.size} exchanges: {_stats(exchanges_ms)}")
+    tenths = [float(np.median(chunk)) for chunk in np.array_split(exchanges_ms, 10)]
+    print("  median per tenth of all exchanges (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--exchanges", type=int, default=10000)
+    parser.add_argument("scenario", nargs="?", default=None, help="YAML file or bundled name (default: the paper's base model)")
+    parser.add_argument("--rounds", type=int, default=2, help="in-process and twin runs, alternating (default 2)")
+    parser.add_argument("--exchanges", type=int, default=0,
+                        help="repeat the rounds until this many exchanges are timed (e.g. 100000)")
+    parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT)
+    parser.add_argument("--record", action="store_true", help="run the recorder on the topics too")
     parser.add_argument("--domain-id", type=int, default=77)
-    parser.add_argument("--skip-run", action="store_true", help="latency only, no full twin run")
     args = parser.parse_args(argv)
-    scenario = resolve_scenario(None).resolve()
+    if args.rounds < 1 or args.exchanges < 0:
+        print(f"error: --rounds: got {args.rounds}, --exchanges: got {args.exchanges}; need >= 1 and >= 0",
+              file=sys.stderr)
+        return 2
+    scenario_path = resolve_scenario(args.scenario).resolve()
+    scenario = load_scenario_file(scenario_path)
     env = twin_environment(args.domain_id)
-    print(f"machine: 2 processes per exchange on {__import__('os').cpu_count()} cores, {cpu_model()}; "
-          f"{time.strftime('%Y-%m-%d %H:%M')}")
-    times = exchange_latency(scenario, args.exchanges, env) * 1e3
-    tenths = [float(np.median(chunk)) for chunk in np.array_split(times, 10)]
-    print(f"lockstep exchange (vehicle + track-bridge in parallel, default scenario), {times.size} exchanges: "
-          f"p50 {np.percentile(times, 50):.3f} ms, p99 {np.percentile(times, 99):.3f} ms, max {times.max():.2f} ms")
-    print("  median per tenth of the run (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
-    if args.skip_run:
-        return 0
-    t0 = time.perf_counter()
-    run_simulation(build_simulation(load_scenario_file(scenario)))
-    wall_local = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        code = subprocess.run([sys.executable, "-m", "ttbi_twin.twin", str(scenario), "--output", f"{tmp}/twin",
-                               "--domain-id", str(args.domain_id)], env=env, capture_output=True, text=True).returncode
-        wall_twin = time.perf_counter() - t0
-        summary = json.loads(Path(f"{tmp}/twin/summary.json").read_text()) if code == 0 else None
-    if summary is None:
-        print(f"twin run failed (exit {code})")
-        return 1
-    sim_t = summary["simulated_time_s"]
-    exchanges = summary["steps"] + 1          # one per step (stm.py), and the last commit
-    print(f"in-process: {wall_local:.2f} s wall for {sim_t:.3f} s simulated (real-time factor {sim_t / wall_local:.2f})")
-    print(f"twin:       {wall_twin:.2f} s wall incl. start-up, coordinator loop {summary['wall_time_s']:.2f} s "
-          f"(real-time factor {sim_t / summary['wall_time_s']:.2f}); {summary['steps']} steps, "
-          f"{summary['mean_iterations']:.2f} iterations per step, about {exchanges:.0f} exchanges "
-          f"({1e3 * summary['wall_time_s'] / exchanges:.3f} ms each); slowdown vs in-process "
-          f"{summary['wall_time_s'] / wall_local:.1f}x")
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    print(f"machine: {os.cpu_count()} cores, {cpu_model()}; load average {os.getloadavg()[0]:.1f}; "
+          f"{time.strftime('%Y-%m-%d %H:%M')}; transport {args.transport}; scenario {scenario_path.stem}")
+    tmp = tempfile.TemporaryDirectory()
+    procs = [subprocess.Popen(node_command(kind, scenario_path, {"transport": args.transport}), env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for kind in ("vehicle", "track_bridge")]
+    if args.record:
+        procs.append(subprocess.Popen([sys.executable, "-m", RECORDER_MODULE, "--output", f"{tmp.name}/bag"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+    import rclpy
+    try:
+        node = _coordinator(scenario_path, args.transport)
+        rounds, exchanges = [], []
+        while len(rounds) < args.rounds or sum(e.size for e in exchanges) < args.exchanges:
+            local = _in_process_round(scenario)
+            wall, times = _twin_round(node)
+            rounds.append((local, wall, times.size))
+            exchanges.append(times)
+            print(f"  ... round {len(rounds)}: in-process {local:.2f} s, twin {wall:.2f} s", flush=True)
+        sim_t = node.sim.stm.t
+        _report(rounds, np.concatenate(exchanges) * 1e3, sim_t)
+        node.destroy_node()
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+        for proc in reversed(procs):
+            stop_process(proc)
+        tmp.cleanup()
+    print(f"load average at the end {os.getloadavg()[0]:.1f}")
     return 0
 
 

@@ -1,10 +1,14 @@
 """The vehicle node of the twin: the train behind the VehicleStep service.
 
-    python -m ttbi_vehicle.vehicle_node --ros-args -p scenario:=/path/to/scenario.yaml
+    python -m ttbi_vehicle.vehicle_node --ros-args -p scenario:=/path/to/scenario.yaml \\
+        [-p transport:=waitset|executor]
 
 Serves /ttbi/vehicle/step (the vehicle side of the STM exchange, docs/design.md) and
 /ttbi/vehicle/handshake, and publishes /ttbi/vehicle/<car>/body_accel (sensor_msgs/Imu) at
-every sample the coordinator commits. A thin adapter: the physics is ttbi_vehicle.vehicle_model.
+every sample the coordinator commits. With ``transport`` waitset (default) the same step
+requests also come as raw bytes over the lockstep topics, served without rclpy's executor, and
+the sample is published after the answer has gone out (ttbi_twin.lockstep). A thin adapter:
+the physics is ttbi_vehicle.vehicle_model.
 """
 
 from __future__ import annotations
@@ -19,9 +23,10 @@ from ttbi_common.newmark import newmark_parameters
 from ttbi_io.constants import VEHICLE_HANDSHAKE_SERVICE, VEHICLE_STEP_SERVICE, body_accel_topic
 from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake, as_numpy,
                                  create_sensor_publisher, float_array, guarded_step, load_node_scenario,
-                                 spin_node, warm_up_kernels)
+                                 warm_up_kernels)
 from ttbi_io.sample_messages import vehicle_sample_messages
 from ttbi_interfaces.srv import Handshake, VehicleStep
+from ttbi_twin.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
 
 from .vehicle_model import VehicleModel
 from .vehicle_scenario import parse_vehicle
@@ -33,6 +38,8 @@ class VehicleNode(Node):
     def __init__(self):
         super().__init__("ttbi_vehicle")
         scenario, self.scenario_sha256 = load_node_scenario(self)
+        self.transport = declare_transport(self)
+        self.deferred = [] if self.transport == TRANSPORT_WAITSET else None    # messages to publish after the reply
         beta, gamma = newmark_parameters(scenario)
         self.model = VehicleModel(parse_vehicle(scenario), beta, gamma)
         self.body_publishers = {body_accel_topic(car): create_sensor_publisher(self, Imu, body_accel_topic(car))
@@ -89,8 +96,19 @@ class VehicleNode(Node):
         m = self.model
         body = m.body_accelerations_mps2()
         response.body_acc_mps2 = float_array(body)
-        for topic, data in vehicle_sample_messages(t_s, m.car_ids, body):
+        if self.deferred is not None:
+            self.deferred.append((t_s, body))
+        else:
+            self._publish_body(t_s, body)
+
+    def _publish_body(self, t_s: float, body: np.ndarray) -> None:
+        for topic, data in vehicle_sample_messages(t_s, self.model.car_ids, body):
             self.body_publishers[topic].publish(data)
+
+    def publish_after_reply(self) -> None:
+        """Publish the samples of the request just answered (lockstep transport: off the critical path)."""
+        while self.deferred:
+            self._publish_body(*self.deferred.pop(0))
 
 
 def throw_away_steps(model: VehicleModel) -> None:
@@ -107,7 +125,7 @@ def throw_away_steps(model: VehicleModel) -> None:
 
 
 def main(args=None) -> int:
-    return spin_node(VehicleNode, args)
+    return spin_lockstep_node(VehicleNode, VehicleStep, "vehicle", args)
 
 
 if __name__ == "__main__":

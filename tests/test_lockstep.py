@@ -1,0 +1,209 @@
+"""The twin's lockstep transport (ttbi_twin.lockstep): raw fixed-layout bytes over a topic pair per
+node, waited for on a wait set of its own instead of rclpy's executor.
+
+- the rclpy internals it relies on are there (and a missing one is named loudly);
+- the byte layout carries every field of the step services' requests and responses;
+- a round trip through the wait sets in this process: ping, a call, a service answered from the
+  same loop;
+- the twin with ``transport`` waitset gives bit for bit the histories of the twin with the
+  executor (the step services), and both those of the in-process runner.
+"""
+
+import array
+import json
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+
+from ttbi_common.scenario import load_scenario_file
+from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
+from ttbi_twin import rclpy_waitset
+from ttbi_twin.flat_wire import KIND_CALL, FlatLayout, WireError, frame, unframe
+from ttbi_twin.lockstep import LockstepServer, ReplyHub, TopicLink
+
+from ros_processes import DomainIds
+from test_twin import RUN_TIMEOUT_S, in_process, scenario_path, start_twin
+
+pytestmark = [pytest.mark.ros]
+
+_DOMAINS = DomainIds(60, 4)
+
+
+# --- the rclpy internals ------------------------------------------------------------------------------
+
+def test_the_rclpy_internals_of_the_wait_loop_are_there():
+    rclpy_waitset.check_rclpy_internals()
+
+
+def test_a_missing_rclpy_internal_is_named(monkeypatch):
+    monkeypatch.delattr(rclpy_waitset._rclpy.WaitSet, "get_ready_entities")
+    with pytest.raises(rclpy_waitset.RclpyInternalsChanged, match=r"_rclpy\.WaitSet\.get_ready_entities"):
+        rclpy_waitset.check_rclpy_internals()
+
+
+# --- the byte layout ----------------------------------------------------------------------------------
+
+def _filled(msg_class, rng):
+    """A rosidl message with every field set to a value of its own (random arrays, lengths 0-40)."""
+    msg = msg_class()
+    for name, kind in msg_class.get_fields_and_field_types().items():
+        if kind == "sequence<double>":
+            setattr(msg, name, array.array("d", rng.normal(size=rng.integers(0, 41)).tolist()))
+        elif kind == "sequence<uint32>":
+            setattr(msg, name, array.array("I", rng.integers(0, 2**32, size=rng.integers(0, 41)).tolist()))
+        elif kind == "double":
+            setattr(msg, name, float(rng.normal()))
+        elif kind == "boolean":
+            setattr(msg, name, bool(rng.integers(2)))
+        elif kind == "uint8":
+            setattr(msg, name, int(rng.integers(256)))
+        elif kind == "uint64":
+            setattr(msg, name, int(rng.integers(2**63)))
+        elif kind == "string":
+            setattr(msg, name, "step 7 — ünïcode " * int(rng.integers(0, 3)))
+        else:
+            raise AssertionError(f"{msg_class.__name__}.{name}: {kind} not covered by this test")
+    return msg
+
+
+@pytest.mark.parametrize("msg_class", [VehicleStep.Request, VehicleStep.Response, TrackBridgeStep.Request,
+                                       TrackBridgeStep.Response, Handshake.Request])
+def test_every_field_of_a_step_message_travels_bit_for_bit(msg_class):
+    layout = FlatLayout(msg_class)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        msg = _filled(msg_class, rng)
+        data = frame(41, KIND_CALL, layout.encode(msg))
+        number, kind, offset, end = unframe(data)
+        assert (number, kind) == (41, KIND_CALL)
+        got = layout.decode(bytearray(data), offset, end)
+        for name, kind in msg_class.get_fields_and_field_types().items():
+            want = getattr(msg, name)
+            if kind.startswith("sequence"):
+                assert np.array_equal(getattr(got, name), np.asarray(want)), name
+                assert getattr(got, name).tobytes() == bytes(memoryview(want)), name     # bit for bit
+            else:
+                assert getattr(got, name) == want, name
+
+
+def test_a_new_message_has_the_rosidl_defaults():
+    msg = FlatLayout(TrackBridgeStep.Request).new()
+    assert msg.mode == 0 and msg.step == 0 and msg.dt_s == 0.0 and msg.commit_before is False
+    assert msg.interface_dofs.dtype == np.uint32 and msg.interface_dofs.size == 0
+    assert FlatLayout(TrackBridgeStep.Response).new().error == ""
+
+
+def test_bytes_that_are_not_a_frame_of_the_layout_are_refused():
+    layout = FlatLayout(VehicleStep.Request)
+    msg = layout.new()
+    msg.wheel_forces_n = np.ones(12)
+    data = frame(1, KIND_CALL, layout.encode(msg))
+    with pytest.raises(WireError, match="not a lockstep frame"):
+        unframe(b"\x00\x00\x00\x00" + data[4:])            # big-endian CDR
+    with pytest.raises(WireError, match="at least"):
+        unframe(data[:10])
+    _, _, offset, end = unframe(data)
+    with pytest.raises(WireError, match="wheel_forces_n: 12 values do not fit"):
+        layout.decode(data[:end - 8], offset, end - 8)
+
+
+# --- a round trip through the wait sets, in this process ----------------------------------------------
+
+class _EchoNode:
+    """What LockstepServer asks of a node: a handler (here: twice the forces as displacements)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.after = 0
+
+    def on_step(self, request, response):
+        response.wheel_disp_m = 2.0 * np.asarray(request.wheel_forces_n)
+        response.ok = request.step != 13
+        response.error = "" if response.ok else "step 13 refused"
+
+    def publish_after_reply(self):
+        self.after += 1
+
+
+def test_a_call_and_a_service_through_the_wait_sets(monkeypatch):
+    domain = _DOMAINS.fresh()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    server_context, client_context = rclpy.Context(), rclpy.Context()
+    rclpy.init(context=server_context)
+    rclpy.init(context=client_context)
+    stop = threading.Event()
+    try:
+        server_node = rclpy.create_node("lockstep_test_server", context=server_context)
+        echo = _EchoNode(server_node)
+        answered = []
+
+        def handshake(request, response):
+            answered.append(request.coordinator)
+            response.accepted = True
+            return response
+
+        server_node.create_service(Handshake, "/lockstep_test/handshake", handshake)
+        server = LockstepServer(server_node, VehicleStep, "test_vehicle", echo.on_step)
+        server.after_reply = echo.publish_after_reply
+        thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
+        thread.start()
+
+        client_node = rclpy.create_node("lockstep_test_client", context=client_context)
+        hub = ReplyHub(client_node)
+        link = TopicLink(client_node, hub, VehicleStep, "test_vehicle", "/test_vehicle/step", "vehicle", 60.0)
+        hub.connect(time.monotonic() + 120.0)
+        assert link.connected
+        request = link.new_request()
+        request.step = 12
+        request.wheel_forces_n = np.array([1.0, -2.5, 3.25])
+        response = link.call(request)
+        assert response.ok and np.array_equal(response.wheel_disp_m, [2.0, -5.0, 6.5])
+        assert echo.after == 1
+        request.step = 13
+        with pytest.raises(RuntimeError, match="step 13 refused"):
+            link.call(request)
+        # the service, answered from the server's loop (a tool calling the node by hand)
+        client = client_node.create_client(Handshake, "/lockstep_test/handshake")
+        assert client.wait_for_service(timeout_sec=120.0)
+        future = client.call_async(Handshake.Request(coordinator="by hand"))
+        rclpy.spin_until_future_complete(client_node, future, timeout_sec=120.0,
+                                         executor=rclpy.executors.SingleThreadedExecutor(context=client_context))
+        assert future.done() and future.result().accepted and answered == ["by hand"]
+    finally:
+        stop.set()
+        for context in (server_context, client_context):
+            context.try_shutdown()
+
+
+# --- the twin: waitset against executor ----------------------------------------------------------------
+
+def _short_sprung_mass(tmp_path):
+    sc = load_scenario_file(scenario_path("sprung_mass_biggs"))
+    sc["run"] = {"duration_s": 0.2}
+    path = tmp_path / "short_sprung_mass.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    return path
+
+
+def test_the_wait_loop_answers_as_the_executor_path_bit_for_bit(procs, tmp_path):
+    scenario = _short_sprung_mass(tmp_path)
+    runs = {}
+    for transport in ("executor", "waitset"):
+        out = tmp_path / transport
+        env_params = {"transport": transport}
+        nodes = start_twin(procs, scenario, _DOMAINS.fresh(), out, coordinator_params=env_params,
+                           node_params=env_params, prefix=transport)
+        assert nodes["coordinator"].wait(timeout=RUN_TIMEOUT_S) == 0, procs.log(transport + "coordinator")
+        assert json.loads((out / "summary.json").read_text())["complete"]
+        runs[transport] = np.load(out / "histories.npz")
+    reference = in_process(scenario).histories
+    for key in reference:
+        executor, waitset = runs["executor"][key], runs["waitset"][key]
+        assert executor.shape == waitset.shape == reference[key].shape, key
+        assert executor.tobytes() == waitset.tobytes(), key           # bit for bit
+        assert waitset.tobytes() == reference[key].tobytes(), key
