@@ -170,14 +170,23 @@ def test_analyse_command_prints_figures_writes_plots_csv_json_and_compares_two_b
     assert len(rows) == N
     assert np.allclose([float(r["linear_acceleration.z"]) for r in rows], sine(LOW[1], LOW[2]), rtol=0, atol=1e-15)
     assert rows[7]["header.stamp.nanosec"] == "7000000" and rows[7]["log_time_ns"] == "7000000"
+    assert float(rows[7]["t_s"]) == 0.007 and list(rows[0])[0] == "t_s"
+    assert "header.frame_id" not in rows[0] and "orientation_covariance.0" not in rows[0]    # the same in every row
+    with open(out / "csv" / "ttbi__bridge__accel__low.constants.csv") as f:
+        constants = dict(csv.reader(f))
+    assert constants["header.frame_id"] == "bridge" and float(constants["orientation_covariance.0"]) == -1.0
     with open(out / "csv" / "ttbi__contact__wheel_rail_force.csv") as f:
         rows = list(csv.DictReader(f))
-    assert float(rows[1234]["wheels.1.force_n"]) == 66_000.0 and rows[0]["wheels.0.wheel_id"] == "car1_w1"
+    assert float(rows[1234]["wheels.1.force_n"]) == 66_000.0 and "wheels.0.wheel_id" not in rows[0]
+    with open(out / "csv" / "ttbi__contact__wheel_rail_force.constants.csv") as f:
+        constants = dict(csv.reader(f))
+    assert (constants["wheels.0.wheel_id"], constants["wheels.1.wheel_id"]) == ("car1_w1", "car1_w2")
     with open(out / "csv" / "half" / "ttbi__bridge__accel__low.csv") as f:    # the second bag's, too
         rows = list(csv.DictReader(f))
     assert np.allclose([float(r["linear_acceleration.z"]) for r in rows], sine(1.0, LOW[2]), rtol=0, atol=1e-15)
     assert sorted(f.name for f in (out / "csv" / "half").iterdir()) == sorted(
-        ["ttbi__bridge__accel__low.csv", "ttbi__contact__wheel_rail_force.csv"])
+        ["ttbi__bridge__accel__low.csv", "ttbi__contact__wheel_rail_force.csv",
+         "ttbi__bridge__accel__low.constants.csv", "ttbi__contact__wheel_rail_force.constants.csv"])
 
 
 def test_comparison_shows_the_raw_peak_of_an_impact_beside_the_filtered_one(sine_bag, tmp_path):
@@ -316,3 +325,117 @@ def test_existing_outputs_are_not_overwritten(sine_bag, tmp_path):
     p = tool("recorder", "-o", sine_bag)
     assert p.returncode == 2 and "exists and is not empty" in p.stderr
     assert open_bag(sine_bag).counts()[LOW[0]] == N
+
+
+# --- plots and CSV for engineers -------------------------------------------------------------------
+
+def _lines_at(ax, axis: str, value: float) -> list:
+    """The straight lines of ``ax`` at y = value ('y': horizontal) or x = value ('x': vertical)."""
+    get = (lambda l: l.get_ydata()) if axis == "y" else (lambda l: l.get_xdata())
+    return [l for l in ax.get_lines() if len(get(l)) == 2 and np.allclose(np.asarray(get(l), dtype=float), value)]
+
+
+def test_acceleration_plot_says_what_and_where_scales_to_the_data_and_zooms_on_the_impact():
+    from ttbi_record.bag_context import BridgeContext
+    from ttbi_record.plot_plan import what
+    from ttbi_record.plots import acceleration_figure
+    from ttbi_record.signals import sensor_figures
+
+    t = np.arange(N) / FS
+    x = sine(0.4, 5.0)
+    x[1500:1510] += 0.8 * np.sin(2 * math.pi * 150.0 * np.arange(10) / FS)     # an impact at 1.5 s
+    figures = sensor_figures("/ttbi/bridge/accel/span_1_8", t, x, 5.53, 47.9, 3.5)
+    ctx = BridgeContext(station_x_m={"span_1_8": 2.0}, length_m=16.0)
+    label = what("/ttbi/bridge/accel/span_1_8", ctx)
+    assert label == "deck acceleration at x = 2 m (L/8)"
+    fig = acceleration_figure(label, t, x, figures)
+    history, zoom, spectrum = fig.axes
+    assert history.get_title() == "deck acceleration at x = 2 m (L/8): time history"
+    assert "EN 1990 filtered peak" in fig._suptitle.get_text() and "PASS" in fig._suptitle.get_text()
+    low, high = history.get_ylim()
+    assert high == pytest.approx(1.15 * figures.peak) and low == -high          # the data's scale, not the limit's
+    assert figures.peak < high < 3.5
+    assert len(_lines_at(history, "y", 3.5)) == 1 and len(_lines_at(history, "y", -3.5)) == 1
+    assert any("off this scale" in text.get_text() for text in history.get_legend().get_texts())
+    assert figures.peak_time_s == pytest.approx(1.5, abs=0.01)
+    assert zoom.get_xlim() == pytest.approx((figures.peak_time_s - 0.05, figures.peak_time_s + 0.05))
+    assert _lines_at(spectrum, "x", 47.9)
+    assert what("/ttbi/vehicle/car2/body_accel", ctx) == "car-body vertical acceleration, car2"
+    assert what("/ttbi/bridge/accel/far", ctx) == "deck acceleration, station far"
+
+
+def test_wheel_force_plot_against_position_marks_the_rssi_and_colours_each_wheel():
+    from matplotlib.colors import to_hex
+    from ttbi_record.plots import wheel_force_figure
+
+    ids = [f"car{c}_w{w}" for c in (1, 2, 3) for w in (1, 2, 3, 4)]
+    t = np.arange(400) * 1e-3
+    x = -2.0 - 2.5 * np.arange(len(ids))[None, :] + 40.0 * t[:, None]
+    forces = np.full(x.shape, 97_850.0)
+    forces[150, 0] = 380_000.0                               # the first wheel at x = 4 m: the impact
+    fig = wheel_force_figure(t, ids, x, forces, "wheel-rail forces", length_m=16.0, rssi_x_m=[4.0])
+    by_time, by_position, zoom = fig.axes
+    assert by_position.get_xlabel().startswith("wheel position x (m")
+    assert _lines_at(by_position, "x", 4.0) and _lines_at(zoom, "x", 4.0)
+    assert zoom.get_xlim() == pytest.approx((4.0 - 0.3, 4.0 + 0.3))
+    assert "car1_w1 380.0 kN at x = 4.000 m" in zoom.get_title()
+    assert by_time.get_ylim()[1] == pytest.approx(1.15 * 380.0)
+    colours = {to_hex(l.get_color()) for l in by_time.get_lines()}
+    assert len(colours) == len(ids)                          # one colour per wheel (tab20)
+    assert [t.get_text() for t in by_time.get_legend().get_texts()] == ids
+
+
+def test_deflection_and_interface_force_plots():
+    from ttbi_record.plots import deflection_figure, interface_force_figure
+
+    t = np.arange(1000) * 1e-3
+    fig = deflection_figure({"span_4_8": (t, -0.0028 * np.sin(math.pi * t))}, {"span_4_8": "x = 8 m (L/2)"})
+    (ax,) = fig.axes
+    assert ax.get_title() == "deck deflection at the sensor stations: largest 2.800 mm"
+    assert "span_4_8, x = 8 m (L/2): max 2.800 mm" in [x.get_text() for x in ax.get_legend().get_texts()]
+    total = 175_388.0 + 383_000.0 * np.sin(math.pi * t) ** 2
+    fig = interface_force_figure(t, total, 175_388.0)
+    (ax,) = fig.axes
+    assert _lines_at(ax, "y", 175.388)
+    assert ax.get_title() == "ballast-deck interface force, deck total: max 558.4 kN = track weight 175.4 kN + train 383.0 kN"
+
+
+def test_analyse_a_run_bag_titles_its_stations_and_writes_every_plot_and_a_csv_without_constant_columns(tmp_path):
+    """A short run of the default scenario (one car, 0.3 s: both leading wheels cross the RSSI)
+    through the runner, then analysed as a user does."""
+    import csv
+
+    import yaml
+    from ttbi_common.scenario import load_scenario_file
+    from ttbi_contact.simulation import resolve_scenario
+    from ttbi_record.bag_context import bridge_context
+
+    sc = load_scenario_file(resolve_scenario(None))
+    sc["vehicle"]["number_of_cars"] = 1
+    sc["track"]["approach_length_m"] = sc["track"]["exit_length_m"] = 30.0
+    sc["run"] = {"duration_s": 0.3}
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(sc))
+    run = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "ttbi_contact.runner", str(tmp_path / "short.yaml"), "--output", str(run),
+                        "--quiet"], capture_output=True, text=True, env=env(), timeout=900)
+    assert p.returncode == 0, p.stderr
+    summary = json.loads((run / "summary.json").read_text())
+    ctx = bridge_context(open_bag(run / "bag"))
+    assert ctx.where("span_1_8") == "x = 2 m (L/8)" and ctx.where("span_6_8") == "x = 12 m (3L/4)"
+    assert ctx.rssi_x_m == [4.0] and ctx.length_m == 16.0
+    assert ctx.track_weight_N == summary["track_weight_on_bridge_N"]
+    out = tmp_path / "analysis"
+    p = tool("analyse", run / "bag", "--plots", out / "plots", "--csv", out / "csv")
+    assert p.returncode == 0, p.stderr
+    pngs = {f.name for f in (out / "plots").iterdir()}
+    assert {f"accel_span_{k}_8.png" for k in range(1, 8)} | {"accel_car1_body.png", "wheel_rail_force.png",
+                                                             "deflection.png", "interface_force.png"} == pngs
+    for name in ("ttbi__bridge__accel__span_1_8", "ttbi__contact__wheel_rail_force", "ttbi__bridge__interface_force",
+                 "ttbi__bridge__displacement__span_1_8"):
+        with open(out / "csv" / f"{name}.csv") as f:
+            header, *rows = list(csv.reader(f))
+        assert header[0] == "t_s" and len(rows) > 100, name
+        for k, column in enumerate(header):
+            assert len({r[k] for r in rows}) > 1, (name, column)         # no constant column
+    with open(out / "csv" / "ttbi__bridge__displacement__span_1_8.constants.csv") as f:
+        assert float(dict(csv.reader(f))["point.x"]) == 2.0          # the station's position, once

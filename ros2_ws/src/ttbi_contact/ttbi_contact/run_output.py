@@ -235,13 +235,20 @@ class RunRecorder:
 
 def bag_custom_data(sim) -> dict:
     """What a bag of this run says about itself (metadata.yaml custom_data): scenario name and
-    SHA-256, bare bridge periods (s) and loaded bridge frequencies (Hz) as in summary.json, and
-    the sensor stations' positions along the bridge (m)."""
+    SHA-256, bare bridge periods (s) and loaded bridge frequencies (Hz) as in summary.json, the
+    sensor stations' positions along the bridge (m), the bridge length (m), the RSSI positions
+    (m) and the track's weight on the bridge (N; null without ballasted track), so that the
+    analysis can say where a sensor is, mark the RSSI and split the interface force."""
     tb = sim.track_bridge
+    local = _local_model(tb)
+    rssi = ((sim.scenario.get("irregularities") or {}).get("rssi")) or []
     return {"scenario": sim.scenario.get("name", ""), "scenario_sha256": scenario_hash(sim.scenario),
             "bridge_periods_s": [float(1.0 / f) for f in tb.bridge_frequencies_Hz[:3]],
-            "loaded_bridge_frequencies_Hz": [float(f) for f in _local_model(tb).loaded_bridge_frequencies_Hz(3)],
-            "station_x_m": {name: float(x) for name, x in zip(tb.station_names, tb.station_x)}}
+            "loaded_bridge_frequencies_Hz": [float(f) for f in local.loaded_bridge_frequencies_Hz(3)],
+            "station_x_m": {name: float(x) for name, x in zip(tb.station_names, tb.station_x)},
+            "bridge_length_m": float(local.bridge.length_m),
+            "rssi_x_m": [float(r["position_m"]) for r in rssi],
+            "track_weight_on_bridge_N": float(tb.track_weight_on_bridge_N) if tb.track.model == "ballasted" else None}
 
 
 def _local_model(track_bridge):

@@ -28,7 +28,6 @@ time), unknown topic, an output that exists).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -39,10 +38,13 @@ import yaml
 
 from ttbi_io.bag_reader import Bag, BagReadError, UnknownTopicError, match_topics, open_bag, topic_pattern
 from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, BODY_ACCEL_SUFFIX, DECK_ACCEL_PATTERN, EN1990_BALLASTED_LIMIT_MPS2,
-                               EN1990_DIRECT_FASTENED_LIMIT_MPS2, IMU_TYPE, VEHICLE_TOPIC_PREFIX, WHEEL_FORCE_TOPIC,
+                               EN1990_DIRECT_FASTENED_LIMIT_MPS2, IMU_TYPE, INTERFACE_FORCE_TYPE, VEHICLE_TOPIC_PREFIX,
                                WHEEL_FORCES_TYPE)
 
-from .decode import Decoders, DecodeError, flatten, malformed, vector_series_many, wheel_force_series
+from .bag_context import bridge_context, displacement_series, interface_force_series, wheel_force_positions
+from .csv_export import plan_csv
+from .decode import Decoders, DecodeError, vector_series_many
+from .plot_plan import plan_plots
 from .signals import en1990_cutoff_hz, sensor_figures
 
 DEFAULT_F1_HZ = 5.53
@@ -152,15 +154,18 @@ def analyse_bag(bag: Bag, topics=None, deck_topics=DEFAULT_DECK_TOPICS, f1=None,
         fig = sensor_figures(topic, t, v[:, col], f1, f3, limit if deck else None, order, peaks, segment)
         sensors.append(fig)
         series[topic] = (t, v[:, col])
-    forces = {}
+    forces, wheel_x = {}, {}
     for topic, info in bag.topics.items():
         if info.type == WHEEL_FORCES_TYPE and info.count:
-            t, ids, F = wheel_force_series(bag, topic, decoders)
-            forces[topic] = (t, ids, F)
+            t, ids, x, F = wheel_force_positions(bag, topic, decoders)
+            forces[topic], wheel_x[topic] = (t, ids, F), x
+    interface = {topic: interface_force_series(bag, topic, decoders) for topic, info in bag.topics.items()
+                 if info.type == INTERFACE_FORCE_TYPE and info.count}
     return {"bag": str(bag.path), "complete": bag.complete, "truncated": bag.truncated,
             "warnings": list(bag.warnings), "f1_hz": f1, "f3_hz": f3, "frequency_source": source,
             "cutoff_hz": en1990_cutoff_hz(f1, f3), "limit_mps2": limit, "axis": axis, "sensors": sensors,
-            "series": series, "forces": forces}
+            "series": series, "forces": forces, "wheel_x": wheel_x, "interface": interface,
+            "deflection": displacement_series(bag, decoders), "context": bridge_context(bag, decoders)}
 
 
 def format_report(result: dict, label: str | None = None) -> str:
@@ -221,50 +226,9 @@ def comparison_report(a: dict, b: dict, labels) -> str:
     return "\n".join(lines)
 
 
-def csv_tables(bag: Bag, topics, decoders: Decoders) -> dict:
-    """{topic: (header, rows)} of topics flattened: log_time_ns, publish_time_ns, then the fields;
-    all topics in one read of the bag. Raises the error of the first topic (in the order given)
-    that has no schema or a message that does not decode."""
-    topics = list(topics)
-    decs, failed = {}, {}
-    for topic in topics:
-        try:
-            decs[topic] = decoders.for_topic(topic)
-        except DecodeError as exc:
-            failed[topic] = exc
-    rows = {t: [] for t in topics}
-    columns = {t: {} for t in topics}
-    for m in (bag.messages(topics) if topics else ()):
-        topic = m.topic
-        if topic in failed:
-            continue
-        try:
-            flat = flatten(decs[topic](m.data))
-        except Exception as exc:  # noqa: BLE001 - whatever the bytes make the decoder raise
-            failed[topic] = malformed(topic, bag.topics[topic].type, len(rows[topic]), m.log_time, exc)
-            continue
-        for key in flat:
-            columns[topic].setdefault(key, None)
-        rows[topic].append((m.log_time, m.publish_time, flat))
-    for topic in topics:
-        if topic in failed:
-            raise failed[topic]
-    return {t: (["log_time_ns", "publish_time_ns", *columns[t]],
-                [[lt, pt, *(flat.get(c, "") for c in columns[t])] for lt, pt, flat in rows[t]]) for t in topics}
-
-
-def _write_csv(path: Path, header, rows) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(header)
-        for r in rows:
-            w.writerow([repr(v) if isinstance(v, float) else v for v in r])
-    tmp.replace(path)
-
-
 def _json_ready(result: dict) -> dict:
-    out = {k: v for k, v in result.items() if k not in ("series", "forces", "sensors")}
+    out = {k: v for k, v in result.items()
+           if k not in ("series", "forces", "sensors", "wheel_x", "interface", "deflection", "context")}
     out["sensors"] = [s.as_dict() for s in result["sensors"]]
     out["wheel_rail_forces"] = {
         topic: {"messages": int(F.shape[0]), "wheels": ids,
@@ -343,13 +307,13 @@ def main(argv=None) -> int:
         labels = args.labels or (["A", "B"] if other is not None else None)
         planned = []                              # (path, writer)
         if args.plots:
-            planned += _plan_plots(Path(args.plots), result, result_b, labels, args.order)
+            planned += plan_plots(Path(args.plots), result, result_b, labels, args.order)
         if args.csv:
-            planned += _plan_csv(Path(args.csv), bag, csv_topics)
+            planned += plan_csv(Path(args.csv), bag, csv_topics, file_stem)
             if other is not None:               # the second bag's into DIR/<its label>/
                 b_topics = match_topics(list(other.topics), args.csv_topics, strict=False) \
                     if args.csv_topics else list(other.topics)
-                planned += _plan_csv(Path(args.csv) / labels[1], other, b_topics)
+                planned += plan_csv(Path(args.csv) / labels[1], other, b_topics, file_stem)
         if args.json:
             doc = {"A": _json_ready(result)} if result_b is None else {
                 labels[0]: _json_ready(result), labels[1]: _json_ready(result_b)}
@@ -380,49 +344,6 @@ def main(argv=None) -> int:
     if args.check and any(s.passed is False for s in result["sensors"]):
         return 1
     return 0
-
-
-def _plan_csv(folder: Path, bag: Bag, topics) -> list:
-    """(path, writer) of folder/<topic>.csv for each topic (decoded now, written later)."""
-    decoders = Decoders(bag)
-    tables = csv_tables(bag, topics, decoders)
-    return [(folder / f"{file_stem(t)}.csv", lambda p, t=t: _write_csv(p, *tables[t])) for t in topics]
-
-
-def _plan_plots(folder: Path, a: dict, b: dict | None, labels, order: int):
-    from . import plots
-
-    planned = []
-    for s in a["sensors"]:
-        t, x = a["series"][s.topic]
-        if s.samples < 2:
-            continue                                # nothing to draw
-        planned.append((folder / f"accel_{sensor_name(s.topic)}.png",
-                        lambda p, s=s, t=t, x=x: plots.sensor_plot(p, s.topic, t, x, s, order)))
-    for topic, (t, ids, F) in a["forces"].items():
-        name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
-        planned.append((folder / f"{name}.png", lambda p, t=t, ids=ids, F=F, topic=topic:
-                        plots.wheel_force_plot(p, t, ids, F, topic)))
-    if b is not None:
-        common = [s for s in a["sensors"] if s.topic in b["series"] and s.samples >= 2
-                  and len(b["series"][s.topic][1]) >= 2]
-        for s in common:
-            series = [(labels[0], *a["series"][s.topic]), (labels[1], *b["series"][s.topic])]
-            planned.append((folder / f"compare_accel_{sensor_name(s.topic)}.png",
-                            lambda p, s=s, series=series: plots.compare_sensor_plot(
-                                p, s.topic, series, a["cutoff_hz"], s.limit, order)))
-        for topic, (t, ids, F) in b["forces"].items():      # the second bag's forces against time
-            name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
-            planned.append((folder / f"{name}_{labels[1]}.png", lambda p, t=t, ids=ids, F=F, topic=topic:
-                            plots.wheel_force_plot(p, t, ids, F, f"{topic} [{labels[1]}]")))
-        for topic in a["forces"]:
-            if topic in b["forces"]:
-                series = [(labels[0], a["forces"][topic][0], a["forces"][topic][2]),
-                          (labels[1], b["forces"][topic][0], b["forces"][topic][2])]
-                name = "wheel_rail_force" if topic == WHEEL_FORCE_TOPIC else file_stem(topic)
-                planned.append((folder / f"compare_{name}.png",
-                                lambda p, series=series: plots.compare_wheel_force_plot(p, series)))
-    return planned
 
 
 if __name__ == "__main__":
