@@ -142,7 +142,8 @@ def format_verdict(v: dict | None) -> list[str]:
         return ["verdict: none (fewer than two sensor samples)"]
     d = v["deck"]
     lines = [f"verdict: {'PASS' if d['passed'] else 'FAIL'}, peak deck acceleration by {d['standard']} "
-             f"({d['track']} track, limit {d['limit_mps2']:g} m/s^2)",
+             f"({'ballasted track' if d['track'] == 'ballasted' else 'no ballast in the scenario: direct fastening'}"
+             f", limit {d['limit_mps2']:g} m/s^2)",
              f"  low-pass at max(30 Hz, 1.5 f1, f3) = {d['cutoff_Hz']:.2f} Hz; loaded bridge (track mass on it): "
              f"f1 = {d['loaded_f1_Hz']:.3f} Hz, f3 = {d['loaded_f3_Hz']:.2f} Hz",
              f"  {'station':<10}{'where':<20}{'EN 1990':>9}{'':6}{'at t':>9}{'axle':>8}{'raw':>10}{'at t':>9}{'axle':>8}",
