@@ -15,6 +15,7 @@
   <exec_depend>ttbi_interfaces</exec_depend>
   <exec_depend>ttbi_common</exec_depend>
   <exec_depend>ttbi_io</exec_depend>
+  <exec_depend>ttbi_contact</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
