@@ -207,3 +207,15 @@ def test_the_wait_loop_answers_as_the_executor_path_bit_for_bit(procs, tmp_path)
         assert executor.shape == waitset.shape == reference[key].shape, key
         assert executor.tobytes() == waitset.tobytes(), key           # bit for bit
         assert waitset.tobytes() == reference[key].tobytes(), key
+
+
+@pytest.mark.parametrize("kind", ["coordinator", "vehicle", "track_bridge"])
+def test_an_unknown_transport_is_refused_naming_it(kind):
+    import subprocess
+    from ros_processes import ros_env
+    from ttbi_twin.twin import node_command
+
+    done = subprocess.run(node_command(kind, scenario_path("sprung_mass_biggs"), {"transport": "carrier_pigeon"}),
+                          env=ros_env(_DOMAINS.fresh()), capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "error: transport: got 'carrier_pigeon'; expected one of executor, waitset" in done.stderr

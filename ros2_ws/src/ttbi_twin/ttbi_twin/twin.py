@@ -2,6 +2,7 @@
 
     python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
                                 [--peer-timeout S] [--call-timeout S] [--transport waitset|executor]
+                                [--wheel-forces sample|step]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
 could equally run on other hosts of the same DDS domain: scripts/start_node.sh), waits for
@@ -223,6 +224,8 @@ def _parse_args(argv):
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
                         help="how the lockstep exchange travels: waitset (default; raw bytes over a topic pair per "
                              "node, no executor) or executor (the step services through rclpy's executor)")
+    parser.add_argument("--wheel-forces", choices=("sample", "step"), default="sample",
+                        help="publish the wheel-rail forces at every sensor sample (default) or at every step")
     parser.add_argument("--log-dir", default=None, help="where the nodes' logs go (default: OUTPUT-logs)")
     parser.add_argument("--accel-noise", type=float, default=0.0,
                         help="std of the Gaussian noise on the published deck accelerations, m/s^2")
@@ -291,7 +294,8 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
             node_command("coordinator", scenario, {"output": out, "pace": args.pace,
                                                    "peer_timeout_s": args.peer_timeout,
                                                    "call_timeout_s": args.call_timeout,
-                                                   "transport": args.transport}), env=env)
+                                                   "transport": args.transport,
+                                                   "wheel_forces": args.wheel_forces}), env=env)
         _wait_for_coordinator(coordinator, tools.get("recorder"), out / "bag", interrupted)
         code = _report_coordinator(coordinator.returncode, out)
     finally:
