@@ -70,7 +70,9 @@ def test_defect_detected_and_located(passes, tmp_path):
     assert abs(est["first_stage"]["position_m"] - 5.0) < 0.5
     assert abs(est["position_m"] - 5.0) < 0.3
     assert est["kind"] == "cavity"
-    assert 0.0 < est["depth_m"] < 3.0e-3          # the depth of a 110 mm template: see docs/inspect.md
+    assert est["depth_range_m"][0] <= est["depth_m"] <= est["depth_range_m"][1]
+    assert est["length_range_m"][0] <= 0.060 <= est["length_range_m"][1]
+    assert est["depth_range_m"][0] <= 1.0e-3 <= est["depth_range_m"][1]
     assert est["depth_sigma_m"] > 0 and est["position_sigma_m"] > 0
     assert len(est["stations"]) == 7 and est["sample_rate_Hz"] == pytest.approx(1000.0)
 
@@ -131,6 +133,52 @@ def test_sample_rate_too_low(passes, tmp_path):
 
 
 @pytest.mark.physics
+def test_length_identified_short_and_long_cavity(passes, tmp_path):
+    """A 50 mm and a 160 mm cavity, both 1.0 mm deep, at 9.0 m (not the response table's 5.0 m),
+    140 km/h, 0.01 m/s^2 noise (a 40 mm x 0.8 mm one, which the wheel follows only 0.44 mm deep,
+    scored 4.8 at 0.02 m/s^2, below the threshold): the identified lengths are ordered and each true length lies in its
+    stated range (2.5-97.5 %); so does the depth."""
+    base = twin_runs.base_scenario(str(passes["scenario"]))
+    est = {}
+    for length, seed in ((0.050, 21), (0.160, 22)):
+        rec = twin_runs.run_accel(twin_runs.variant(base, rssi=[{"position_m": 9.0, "length_m": length,
+                                                                  "amplitude_m": -1.0e-3}]))
+        rec.acc_mps2 = twin_runs.add_node_noise(rec.acc_mps2, 0.01, seed)
+        bag = twin_runs.write_accel_bag(tmp_path / f"l{length}", rec)
+        out = tmp_path / f"l{length}.json"
+        assert inspect_cli.main([str(bag), "--scenario", str(passes["scenario"]), "--json", str(out)]) == 0
+        est[length] = json.loads(out.read_text())
+    short, long_ = est[0.050], est[0.160]
+    for length, e in est.items():
+        assert e["rssi_present"] and e["kind"] == "cavity" and abs(e["position_m"] - 9.0) < 0.1, e
+        lo, hi = e["length_range_m"]
+        assert lo <= e["length_m"] <= hi and lo <= length <= hi, e
+        assert e["depth_range_m"][0] <= 1.0e-3 <= e["depth_range_m"][1], e
+    assert short["length_m"] < long_["length_m"]
+
+
+@pytest.mark.physics
+def test_fast_shift_fit_matches_the_full_scan():
+    """The second stage's shift fit (whole-sample FFT correlation, then a fine search) finds the
+    same shift, scale and residual as the scan of the whole window in 0.1 ms steps, and gives the
+    same residual at every whole-sample shift."""
+    from ttbi_inspect import locate
+    rng = np.random.default_rng(7)
+    t = np.arange(2400) / 1000.0
+    pulse = np.exp(-((t - 1.2) / 0.01) ** 2) * np.sin(2 * np.pi * 60 * t)
+    d = np.column_stack([pulse * (j + 1) for j in range(5)])
+    for true_tau in (0.00734, -0.0213):
+        y = 0.7 * locate._shifted(d, 1000.0, true_tau) + rng.normal(0.0, 0.05, d.shape)
+        fast, scan = locate.fit_shift_scale(y, d, 1000.0, 0.036), locate.fit_shift_scale_scan(y, d, 1000.0, 0.036)
+        i, k = int(np.argmin(fast[2])), int(np.argmin(scan[2]))
+        assert fast[0][i] == pytest.approx(scan[0][k], abs=1e-9) and abs(fast[0][i] - true_tau) < 2e-4
+        assert fast[1][i] == pytest.approx(scan[1][k], rel=1e-9) and fast[2][i] == pytest.approx(scan[2][k], rel=1e-9)
+        whole = np.isclose(fast[0] * 1000.0, np.round(fast[0] * 1000.0))
+        on_scan = np.interp(fast[0][whole], scan[0], scan[2])
+        assert np.allclose(fast[2][whole], on_scan, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.physics
 def test_comb_of_white_noise_is_chi_square():
     """For unit white noise the comb is chi-square with (window samples x stations) degrees of
     freedom: mean dof, variance 2 dof (what the score's scale assumes), within 5 % / 25 %."""
@@ -166,19 +214,86 @@ def _wait_for_line(procs, name, text, proc, deadline_s=600.0):
     raise AssertionError(f"no '{text}' from {name}:\n{procs.log(name)}")
 
 
+LISTENER = """
+import json, math, sys, time
+import rclpy
+from ttbi_interfaces.msg import RssiEstimate
+from ttbi_io.constants import RSSI_ESTIMATE_TOPIC
+rclpy.init()
+node = rclpy.create_node("estimate_listener")
+got = []
+fields = [f for f in RssiEstimate.get_fields_and_field_types() if f != "header"]
+def keep(m):
+    row = {f: getattr(m, f) for f in fields}
+    row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
+    row.update(sec=m.header.stamp.sec, nanosec=m.header.stamp.nanosec, frame_id=m.header.frame_id)
+    got.append(row)
+    with open(sys.argv[1], "w") as f:
+        json.dump(got, f)
+    print("received", len(got), flush=True)
+node.create_subscription(RssiEstimate, RSSI_ESTIMATE_TOPIC, keep, 10)
+print("listening", flush=True)
+while True:
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
+
+
+def _replay(procs, name, bag, env, topics="/ttbi/bridge/accel/*"):
+    player = procs.start(name, [sys.executable, "-m", "ttbi_record.player", str(bag), "--topics", topics,
+                                "--clock", "none", "--wait-for-subscribers", "1", "--wait-timeout", "300"], env)
+    assert player.wait(timeout=600) == 0, procs.log(name)
+
+
 @pytest.mark.ros
-def test_live_node_estimates_a_replayed_pass(passes, procs):
-    """The node on a replay of the noisy defect pass publishes one estimate after the train."""
+def test_live_node_estimates_a_replayed_pass(passes, procs, tmp_path):
+    """The node on a replay of the noisy defect pass publishes one RssiEstimate after the train
+    (stamped with the simulation time of the pass's last sample), then one with the refusal's
+    reason for a replayed pass of one station only."""
     from ros_processes import DomainIds, ros_env
     env = ros_env(DomainIds(first=61, blocks=2).fresh())
+    (tmp_path / "listener.py").write_text(LISTENER)
+    received = tmp_path / "received.json"
+    procs.start("listener", [sys.executable, str(tmp_path / "listener.py"), str(received)], env)
+    _wait_for_line(procs, "listener", "listening", procs.procs["listener"])
     node = procs.start("node", [sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args",
                                 "-p", f"scenario:={passes['scenario']}", "-p", "refine:=false",
                                 "-p", "idle_s:=3.0"], env)
-    player = procs.start("player", [sys.executable, "-m", "ttbi_record.player", str(passes["defect"]),
-                                    "--topics", "/ttbi/bridge/accel/*", "--clock", "none", "--wait-for-subscribers", "1",
-                                    "--wait-timeout", "300"], env)
-    assert player.wait(timeout=600) == 0, procs.log("player")
+    _replay(procs, "player", passes["defect"], env)
     line = _wait_for_line(procs, "node", "estimate: ", node)
     est = json.loads(line.split("estimate: ", 1)[1])
     assert est["pass"] == 1 and est["rssi_present"] is True
     assert abs(est["position_m"] - 5.0) < 0.5 and len(est["stations"]) == 7
+    _wait_for_line(procs, "listener", "received 1", procs.procs["listener"])
+    msg = json.loads(received.read_text())[0]
+    last = float(passes["defect_record"].t_s[-1])
+    assert (msg["sec"], msg["nanosec"]) == divmod(int(round(last * 1e9)), 1_000_000_000)
+    assert msg["frame_id"] == "bridge" and msg["pass_number"] == 1 and msg["error"] == ""
+    assert msg["rssi_present"] is True and msg["score"] == pytest.approx(est["score"])
+    assert msg["position_m"] == pytest.approx(est["position_m"]) and abs(msg["position_m"] - 5.0) < 0.5
+    assert msg["position_sigma_m"] > 0 and msg["threshold"] == detect.THRESHOLD
+    assert msg["speed_mps"] == pytest.approx(140.0 / 3.6)
+    assert msg["depth_m"] is None and msg["length_m"] is None and msg["kind"] == ""   # first stage only
+    one = twin_runs.write_accel_bag(tmp_path / "one", passes["defect_record"], stations=["span_2_8"])
+    _replay(procs, "player_one", one, env)
+    _wait_for_line(procs, "listener", "received 2", procs.procs["listener"])
+    msg = json.loads(received.read_text())[1]
+    assert msg["pass_number"] == 2 and "at least 2 accelerometer stations" in msg["error"]
+    assert msg["rssi_present"] is False and msg["position_m"] is None and msg["score"] is None
+
+
+def test_estimate_message_of_a_refined_pass():
+    """Every field of the message from the CLI's estimate of a refined pass, the range of lengths
+    included; absent values NaN."""
+    from ttbi_inspect.inspect_node import estimate_message
+    est = {"rssi_present": True, "score": 12.5, "threshold": 6.0, "position_m": 5.01, "position_sigma_m": 0.004,
+           "kind": "cavity", "depth_m": 8e-4, "depth_sigma_m": 1e-4, "length_m": 0.07,
+           "length_range_m": [0.05, 0.1], "speed_kmh": 144.0}
+    msg = estimate_message(est, 3, 1.25)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (1, 250_000_000, "bridge")
+    assert (msg.pass_number, msg.error, msg.rssi_present, msg.kind) == (3, "", True, "cavity")
+    assert (msg.position_m, msg.position_sigma_m, msg.depth_m, msg.depth_sigma_m) == (5.01, 0.004, 8e-4, 1e-4)
+    assert (msg.length_m, msg.length_min_m, msg.length_max_m, msg.speed_mps) == (0.07, 0.05, 0.1, 40.0)
+    assert (msg.score, msg.threshold) == (12.5, 6.0)
+    none = estimate_message(dict(est, rssi_present=False, position_m=None, kind=None, depth_m=None,
+                                 length_range_m=None), 4, 0.0)
+    assert np.isnan(none.position_m) and np.isnan(none.depth_m) and np.isnan(none.length_min_m) and none.kind == ""

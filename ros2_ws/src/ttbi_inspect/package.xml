@@ -9,6 +9,7 @@
 
   <exec_depend>ttbi_common</exec_depend>
   <exec_depend>ttbi_io</exec_depend>
+  <exec_depend>ttbi_interfaces</exec_depend>
   <exec_depend>ttbi_contact</exec_depend>
   <exec_depend>ttbi_record</exec_depend>
   <exec_depend>ttbi_studies</exec_depend>

@@ -6,6 +6,7 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
+    package_data={package_name: ['response_table.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -20,5 +21,7 @@ setup(
         'inspect = ttbi_inspect.inspect:main',
         'evaluate = ttbi_inspect.evaluate:main',
         'inspect_node = ttbi_inspect.inspect_node:main',
+        'calibrate = ttbi_inspect.calibrate:main',
+        'response_table = ttbi_inspect.response_table:main',
     ]},
 )

@@ -10,7 +10,9 @@ evaluation set are drawn from different seeds, so the evaluation never saw a tun
 
 from __future__ import annotations
 
+import copy
 import time
+from functools import lru_cache
 
 import numpy as np
 
@@ -58,9 +60,23 @@ def case_scenario(case: dict, base: dict) -> dict:
                              stations=stations)
 
 
-def inspection_base() -> dict:
-    """The base of every case: the calibrated bridge, one car, smooth rail, all 1/8-point stations."""
+@lru_cache(maxsize=1)
+def _inspection_base() -> dict:
     return twin_runs.variant(twin_runs.base_scenario(), cars=1, rssi=[])
+
+
+def inspection_base() -> dict:
+    """The base of every case: the calibrated bridge, one car, smooth rail, all 1/8-point stations
+    (parsed once per process, a fresh copy each call)."""
+    return copy.deepcopy(_inspection_base())
+
+
+def warm_worker() -> bool:
+    """A study's worker made ready before its first case: the simulator's modules imported (their
+    numba kernels come from the cache on the first run) and the base scenario parsed."""
+    from ttbi_contact import runner, simulation  # noqa: F401
+    inspection_base()
+    return True
 
 
 def smooth_record(speed_kmh: float) -> twin_runs.AccelRecord:

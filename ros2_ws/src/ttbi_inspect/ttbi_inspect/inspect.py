@@ -59,7 +59,7 @@ def analyse(meas: Measurement, speed_mps: float, axle_x0_m, span_m: float, base:
            "threshold_note": FALSE_ALARM_NOTE,
            "first_stage": {"position_m": det.x_m, "position_sigma_m": first_stage_sigma_m(det)},
            "position_m": None, "position_sigma_m": None, "kind": None, "depth_m": None,
-           "depth_sigma_m": None, "length_m": None, "length_range_m": None,
+           "depth_sigma_m": None, "depth_range_m": None, "length_m": None, "length_range_m": None,
            "stations": meas.stations, "sample_rate_Hz": round(meas.sample_rate_hz, 3),
            "speed_kmh": round(speed_mps * 3.6, 6), "axles": len(axle_x0_m), "span_m": span_m,
            "twin_background": smooth is not None}
@@ -71,12 +71,12 @@ def analyse(meas: Measurement, speed_mps: float, axle_x0_m, span_m: float, base:
     ref = locate.refine(meas.t_s, meas.acc_mps2, meas.stations, det.x_m, base, speed_mps * 3.6, run=run,
                         smooth=smooth)
     out.update({"position_m": ref.x_m, "position_sigma_m": ref.x_sigma_m, "kind": ref.kind,
-                "depth_m": ref.depth_m, "depth_sigma_m": ref.depth_sigma_m, "length_m": ref.length_m,
-                "length_range_m": list(ref.length_range_m),
-                "second_stage": {"scale": ref.scale, "noise_sigma_mps2": ref.noise_sigma_mps2,
-                                 "twin_runs": ref.twin_runs + 1,
-                                 "depth_note": f"depth of a {locate.TEMPLATE_LENGTH_M * 1000:g} mm long "
-                                               "defect with the same deck response; length not identified"}})
+                "depth_m": ref.depth_m, "depth_sigma_m": ref.depth_sigma_m, "depth_range_m": list(ref.depth_range_m),
+                "length_m": ref.length_m, "length_range_m": list(ref.length_range_m),
+                "second_stage": {"position_sigma_stat_m": ref.x_sigma_stat_m, "scale": ref.scale, "band_scales": ref.band_scales, "band_sigmas": ref.band_sigmas,
+                                 "noise_sigma_mps2": ref.noise_sigma_mps2, "twin_runs": ref.twin_runs + 1,
+                                 "size_note": "depth and length: posterior medians on the twin's response table; "
+                                              "ranges 2.5-97.5 %; depth_sigma_m half the 16-84 % interval"}})
     return out
 
 

@@ -14,16 +14,17 @@ model updating in structural dynamics", ch. 4) with
 a shift tau (a defect dx further along the span is struck dx / v later by every axle: x = x1 +
 v tau) and a scale a (linear, solved in closed form for every tau). The sign of a tells cavity
 (a > 0) from bulge (a < 0); for a bulge a bulge template is run and fitted again (tau within
-0.1 m). The depth is a x the template's depth (the response taken as
-proportional to depth; on the twin it grows less than that for a cavity: 0.034, 0.039 and
-0.041 m/s^2 peak for 0.5, 1.0 and 1.5 mm at 60 mm, 140 km/h, and more for a bulge).
+0.1 m).
 
-Uncertainties from the fit: the noise variance s2 is the residual's, the position interval where
-the residual rises by s2 (Delta chi^2 = 1, one parameter), the depth from the standard error of
-a (s / |D|). The length is not identified: the response's shape does not depend on it, and its
-size depends on depth and length together (a cavity deeper than l^2 / (8 R) is not followed by
-a wheel of radius R), so the depth is the depth of a defect of the template's length that gives
-the same response, and the length is reported as the prior range.
+Depth and length: at the fitted shift the template's scale is measured in two sub-bands
+(``SUB_BANDS_HZ``, :func:`band_scales`); size.py reads depth and length off the twin's response
+table (response_table.py: the same scales for defects of known depth and length) with their
+posterior ranges; where the length is not identified the range says so.
+
+Uncertainties: the noise variance s2 is the residual's, the statistical position interval where
+the residual rises by s2 (Delta chi^2 = 1, one parameter); the model error measured on the
+tuning set (``POSITION_FLOOR_M``, calibrate.py) is added in quadrature, so that the reported
+sigma covers about 68 % of the errors.
 """
 
 from __future__ import annotations
@@ -31,31 +32,50 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import signal
 
 from .detect import bandpassed
-from . import twin_runs
+from . import size, twin_runs
 
 TEMPLATE_DEPTH_M = 0.5e-3
 TEMPLATE_LENGTH_M = 0.110
 """The middle of the 20-200 mm range; a wheel of R = 0.45 m follows a cavity of this length down
 to (l/2)^2 / (2 R) = 3.4 mm, so the template does not saturate over 0.1-1.5 mm (a 60 mm one
 does at about 1.0 mm)."""
-LENGTH_PRIOR_M = (0.020, 0.200)
+POSITION_STAT_FACTOR = 2.5
+POSITION_FLOOR_M = 0.0
+"""The reported position sigma is sqrt((k s)^2 + q^2 + f^2): s the statistical interval (Delta
+chi^2 = 1, which takes the band-passed noise as white; it is not), q = v TAU_STEP_S / sqrt(12)
+the shift grid's discretisation, f the model error (a template of 110 mm where the defect's
+strike point depends on its length: the largest tuning errors were short bulges). k and f are
+the smallest with 68 % of the tuning errors within 1 sigma and 95 % within 2 (python -m
+ttbi_inspect.calibrate, 37 refined tuning passes: k = 2.5, f = 0; the statistical interval
+alone held 54 %), never measured on the held-out set."""
 SEARCH_HALF_WIDTH_M = 0.6
 TAU_STEP_S = 1.0e-4
 COARSE_STEP_S = 5.0e-4
+FINE_SAMPLES = 3
+"""The fine search (TAU_STEP_S steps) spans this many samples either side of the best whole-sample shift."""
+SUB_BANDS_HZ = ((30.0, 90.0), (90.0, 225.0))
+"""The sub-bands in which the template's scale is measured (Hz, both within 0.45 fs at 500 Hz):
+the low band carries the strike's size, the high band also its length (a cosine dip of length l
+struck at speed v excites up to about v / l)."""
 
 
 @dataclass
 class Refinement:
     x_m: float
-    x_sigma_m: float
+    x_sigma_m: float         # statistical and model error (POSITION_FLOOR_M) in quadrature
+    x_sigma_stat_m: float    # statistical only (Delta chi^2 = 1)
     kind: str                # "cavity" or "bulge"
     depth_m: float
     depth_sigma_m: float
+    depth_range_m: tuple     # 2.5-97.5 % (size.py)
     length_m: float
-    length_range_m: tuple
-    scale: float
+    length_range_m: tuple    # 2.5-97.5 %
+    scale: float             # full-band scale of the template
+    band_scales: list        # per sub-band, and their standard errors
+    band_sigmas: list
     noise_sigma_mps2: float
     twin_runs: int
 
@@ -78,9 +98,8 @@ def _shifted(d: np.ndarray, fs_hz: float, tau_s: float) -> np.ndarray:
     return np.column_stack([np.interp(k, base, d[:, j], left=0.0, right=0.0) for j in range(d.shape[1])])
 
 
-def fit_shift_scale(y: np.ndarray, d: np.ndarray, fs_hz: float, half_width_s: float):
-    """Least squares of y ~ a d(t - tau) over tau in [-w, w]: (taus, a(tau), residual(tau))."""
-    taus = np.arange(-half_width_s, half_width_s + 1e-12, TAU_STEP_S)
+def _fit_at(y: np.ndarray, d: np.ndarray, fs_hz: float, taus: np.ndarray):
+    """a(tau) and residual(tau) of y ~ a d(t - tau) at the given shifts (d interpolated)."""
     a, r = np.empty(taus.size), np.empty(taus.size)
     yy = float(np.sum(y * y))
     for i, tau in enumerate(taus):
@@ -89,7 +108,74 @@ def fit_shift_scale(y: np.ndarray, d: np.ndarray, fs_hz: float, half_width_s: fl
         yd = float(np.sum(y * ds))
         a[i] = yd / dd if dd > 0 else 0.0
         r[i] = yy - a[i] * yd
-    return taus, a, r
+    return a, r
+
+
+def _fit_whole_samples(y: np.ndarray, d: np.ndarray, max_lag: int):
+    """a(k) and residual(k) for every whole-sample shift |k| <= max_lag at once: the
+    cross-correlation by FFT, the shifted template's energy from cumulative sums."""
+    n = d.shape[0]
+    lags = np.arange(-max_lag, max_lag + 1)
+    full = sum(signal.correlate(y[:, j], d[:, j], mode="full", method="fft") for j in range(d.shape[1]))
+    yd = full[n - 1 + lags]
+    c = np.concatenate([[0.0], np.cumsum(np.sum(d * d, axis=1))])
+    dd = np.where(lags >= 0, c[np.clip(n - lags, 0, n)], c[n] - c[np.clip(-lags, 0, n)])
+    a = np.where(dd > 0, yd / np.where(dd > 0, dd, 1.0), 0.0)
+    return lags, a, float(np.sum(y * y)) - a * yd
+
+
+def fit_shift_scale(y: np.ndarray, d: np.ndarray, fs_hz: float, half_width_s: float):
+    """Least squares of y ~ a d(t - tau) over tau in [-w, w]: (taus, a(tau), residual(tau)).
+
+    Every whole-sample shift first (one FFT cross-correlation), then ``TAU_STEP_S`` steps within
+    ``FINE_SAMPLES`` samples of the best one (d linearly interpolated); returned on the union
+    of both grids, sorted. The same minimum as a scan of the whole window in TAU_STEP_S steps
+    (tests/test_inspect.py), at a few per cent of its cost."""
+    max_lag = int(np.floor(half_width_s * fs_hz + 1e-9))
+    lags, a_k, r_k = _fit_whole_samples(y, d, max_lag)
+    best = lags[int(np.argmin(r_k))] / fs_hz
+    fine = np.arange(best - FINE_SAMPLES / fs_hz, best + FINE_SAMPLES / fs_hz + 1e-12, TAU_STEP_S)
+    fine = fine[np.abs(fine) <= half_width_s + 1e-12]
+    a_f, r_f = _fit_at(y, d, fs_hz, fine)
+    coarse = lags / fs_hz
+    keep = (coarse < fine[0] - 1e-12) | (coarse > fine[-1] + 1e-12)
+    taus = np.concatenate([coarse[keep], fine])
+    order = np.argsort(taus, kind="stable")
+    return taus[order], np.concatenate([a_k[keep], a_f])[order], np.concatenate([r_k[keep], r_f])[order]
+
+
+def fit_shift_scale_scan(y: np.ndarray, d: np.ndarray, fs_hz: float, half_width_s: float):
+    """The same fit by a scan of the whole window in TAU_STEP_S steps (the reference of the test)."""
+    taus = np.arange(-half_width_s, half_width_s + 1e-12, TAU_STEP_S)
+    return (taus, *_fit_at(y, d, fs_hz, taus))
+
+
+def band_scales(y: np.ndarray, d: np.ndarray, fs_hz: float, half_width_s: float, tau_s: float | None = None):
+    """The scale a_k of y ~ a_k d(t - tau) in each sub-band of ``SUB_BANDS_HZ`` at the shift tau
+    of the full-band fit (or ``tau_s``), and its standard error: (a, sigma_a, tau). The noise
+    level is the sub-band residual's, brought back to the white level by fs / (2 B_k) (the node
+    noise is white; a band of width B_k keeps 2 B_k / fs of its variance)."""
+    if tau_s is None:
+        taus, _, r = fit_shift_scale(y, d, fs_hz, half_width_s)
+        tau_s = float(taus[int(np.argmin(r))])
+    ds = _shifted(d, fs_hz, tau_s)
+    a, sig = [], []
+    for lo, hi in SUB_BANDS_HZ:
+        sos = signal.butter(4, [lo, min(hi, 0.45 * fs_hz)], btype="bandpass", fs=fs_hz, output="sos")
+        yk, dk = signal.sosfiltfilt(sos, y, axis=0), signal.sosfiltfilt(sos, ds, axis=0)
+        dd = max(float(np.sum(dk * dk)), 1e-30)
+        ak = float(np.sum(yk * dk)) / dd
+        s2 = float(np.sum((yk - ak * dk) ** 2)) / max(yk.size - 1, 1) * fs_hz / (2.0 * (min(hi, 0.45 * fs_hz) - lo))
+        a.append(ak)
+        sig.append(float(np.sqrt(s2 / dd)))
+    return np.array(a), np.array(sig), tau_s
+
+
+def position_sigma(stat_m: float, speed_mps: float, factor: float | None = None, floor_m: float | None = None) -> float:
+    """The calibrated position sigma (m) from the statistical one (``POSITION_STAT_FACTOR``)."""
+    k = POSITION_STAT_FACTOR if factor is None else factor
+    f = POSITION_FLOOR_M if floor_m is None else floor_m
+    return float(np.sqrt((k * stat_m) ** 2 + (speed_mps * TAU_STEP_S) ** 2 / 12.0 + f ** 2))
 
 
 def _interval(taus, r, s2, i_best):
@@ -152,11 +238,12 @@ def refine(t_s: np.ndarray, acc_mps2: np.ndarray, stations: list, x1_m: float, b
         runs += 1
         taus, a, r = fit_shift_scale(y, d, fs, 0.1 / v)
         i = int(np.argmin(r))
-    ds = _shifted(d, fs, taus[i])
     s2 = float(r[i]) / max(y.size - 2, 1)
     x_final = float(x1 + v * taus[i])
-    tau_half = _interval(taus, r, s2, i)
-    depth = a[i] * amp0          # < 0: cavity
-    depth_sigma = TEMPLATE_DEPTH_M * np.sqrt(s2 / max(float(np.sum(ds * ds)), 1e-30))
-    return Refinement(x_final, float(v * tau_half), "cavity" if depth < 0 else "bulge", float(abs(depth)),
-                      float(depth_sigma), TEMPLATE_LENGTH_M, LENGTH_PRIOR_M, float(a[i]), float(np.sqrt(s2)), runs)
+    x_stat = float(v * _interval(taus, r, s2, i))
+    kind = "bulge" if amp0 > 0 else "cavity"
+    a_k, sig_k, _ = band_scales(y, d, fs, 0.0, tau_s=float(taus[i]))
+    sz = size.estimate(a_k, sig_k, kind, speed_kmh)
+    return Refinement(x_final, position_sigma(x_stat, v), x_stat, kind, sz.depth_m,
+                      sz.depth_sigma_m, sz.depth_range_m, sz.length_m, sz.length_range_m, float(a[i]),
+                      [float(b) for b in a_k], [float(b) for b in sig_k], float(np.sqrt(s2)), runs)
