@@ -143,7 +143,7 @@ def card_is_over(page, station) -> bool:
 
 def wait_analysis(page, n_samples, timeout_ms=300_000):
     """Wait until the page has the analysis of a run of n_samples per channel (every channel)."""
-    page.wait_for_function("""(n) => { const a = window.ttbi.analysis;
+    page.wait_for_function("""(n) => { const a = window.ttbi.shownAnalysis;
         return a && a.channels.length > 0 && a.channels.every(c => c.samples >= n); }""",
                            arg=n_samples, timeout=timeout_ms, polling=200)
 
@@ -174,6 +174,12 @@ def hist_counts(page, which="channels"):
         const src = which === "channels" ? [...window.ttbi.channels].map(([id, ch]) => [id, ch.hist]) : [...window.ttbi.dispHists];
         for (const [id, h] of src) out[id] = C.histCount(h, -1e9, 1e9);
         return out; }""", which)
+
+
+def wait_text(page, selector, pattern, timeout_ms=60_000):
+    """Wait until the element's text matches the regular expression ``pattern``."""
+    page.wait_for_function("([sel, pat]) => new RegExp(pat).test(document.querySelector(sel).textContent)",
+                           arg=[selector, pattern], timeout=timeout_ms, polling=100)
 
 
 def set_slider(page, t_end):
@@ -439,12 +445,11 @@ def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenari
     # deflection and interface-force histories, the span drawing with the scenario's RSSI
     assert set(hist_counts(page, "disp")) == set(stations) and min(hist_counts(page, "disp").values()) > 100
     assert page.evaluate("window.TTBIcharts.histCount(window.ttbi.ifaceHist, -1e9, 1e9)") > 100
-    assert re.search(r"train -?[0-9.]+ kN", page.locator("#iface-info").inner_text())
+    wait_text(page, "#iface-info", r"train -?[0-9.]+ kN")              # the side panels: up to 10 times a second
     # the inspection's estimate: a band on the span, kind and depth in words
     procs.start("estimate", [sys.executable, "-c", ESTIMATE_PUBLISHER], ros_env(domain))
-    page.wait_for_function("() => window.ttbi.frame.estimate !== null", timeout=300_000)
-    text = page.locator("#estimate-info").inner_text()
-    assert "cavity 1.50 \u00b1 0.20 mm deep at x = 4.010 \u00b1 0.030 m" in text, text
+    wait_text(page, "#estimate-info", "cavity 1\\.50 \u00b1 0\\.20 mm deep at x = 4\\.010 \u00b1 0\\.030 m", timeout_ms=300_000)
+    assert page.evaluate("window.ttbi.frame.estimate.pass_number") == 1
     # scrub to the first axle over the RSSI: the train drawn there
     page.click("#pause-btn")
     set_slider(page, round(t_rssi[0], 4))
@@ -461,14 +466,18 @@ def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenari
     procs.stop("estimate")
     _, npz = start_source(procs, domain, tmp_path, over=None, duration=1.0)
     pub = published(npz)
-    wait_all_samples(page, 8, pub["t"].size, min_epoch=epoch + 1)
+    # the new run's last sample on every new card (a new station's first samples can land in the
+    # old run when they come before any topic of the old run goes back in time, and go with it)
+    page.wait_for_function("""([ep, t, ids]) => { const f = window.ttbi.frame;
+        return f.epoch > ep && ids.every(id => f.accel.some(a => a.id === id && a.n > 0 && Math.abs(a.last_t - t) < 1e-9)); }""",
+                           arg=[epoch, float(pub["t"][-1]), [str(s) for s in pub["stations"]]], timeout=300_000)
     assert page.evaluate("window.ttbi.frame.accel.map(a => a.id)") == [str(s) for s in pub["stations"]]
     assert page.locator(".card").count() == 8
     assert page.locator("#scenario").inner_text() == "not " + info["name"]
     frame = page.evaluate("window.ttbi.frame")
     assert frame["estimate"] is None and all(e["kind"] != "rssi" for e in frame["events"])
     assert frame["bridge_length_m"] == pytest.approx(16.0)         # from the new stations (L/9 .. 8L/9)
-    assert "none yet" in page.locator("#estimate-info").inner_text()
+    wait_text(page, "#estimate-info", "none yet")
     assert page.get_attribute("#pause-btn", "data-follow") == "true"          # a new run is followed live
     assert page.errors == []
 

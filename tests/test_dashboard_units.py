@@ -182,6 +182,26 @@ def test_a_run_of_another_scenario_replaces_the_channels_and_the_span():
     assert f["wheels"]["ids"] == ["car1_w1", "car1_w2"] and f["wheels"]["x"] == [-3.0, -5.5]
 
 
+def test_a_new_station_whose_first_sample_starts_a_new_run_keeps_that_sample():
+    """A run of another bridge: its first station's first sample comes before any topic of the
+    old run goes back in time (here /clock); that sample is the new run's and is kept. A late
+    joiner's history (a station behind the others that catches up) is not a new run."""
+    agg = Aggregator(window_s=1.0, buckets=100)
+    for i in range(300):
+        agg.add_clock(i * 1e-3)
+        agg.add_accel("old", i * 1e-3, 0.1)
+    for i in range(300):                                   # history of a station joined late
+        agg.add_accel("late", i * 1e-3, 0.2)
+    assert agg.epoch == 0 and agg.accel["late"].n == 300 and not agg.accel["late"].behind
+    for i in range(50):                                    # the new run: 'new' first, then /clock
+        agg.add_accel("new", i * 1e-3, 0.3)
+        agg.add_disp("new", i * 1e-3, 8.0, -1e-3)
+        agg.add_clock(i * 1e-3)
+    f = agg.frame(Cursor())
+    assert agg.epoch == 1 and [c["id"] for c in f["accel"]] == ["new"] and f["accel"][0]["n"] == 50
+    assert [d["id"] for d in f["disp"]] == ["new"]
+
+
 def test_a_rerun_of_the_same_scenario_keeps_the_configured_span():
     agg = Aggregator(window_s=1.0, buckets=100, bridge_length_m=25.0)
     for run in range(2):

@@ -66,6 +66,7 @@ class AccelChannel:
         self.name = name
         self.topic = topic
         self.x = None                      # station position (m), from the displacement topic
+        self.behind = False                # first sample earlier than the run's newest (Aggregator._behind)
         self.series = BucketSeries(dt, max_buckets)
         self.samples = SampleStore(history_s)
         self.reset_stats()
@@ -164,10 +165,17 @@ class Aggregator:
         self.run_samples = 0
 
     def _new_run(self) -> None:
+        """The channels of the new run come with its data: only those whose first sample came
+        behind the old run's newest (a new station whose first sample came before the run's
+        other topics went back in time) are the new run's already, and stay."""
         self.epoch += 1
         self._clear_run()
-        self.accel.clear()                  # the channels of the new run come with its data
-        self.disp.clear()
+        self.accel = {n: ch for n, ch in self.accel.items() if ch.behind}
+        self.disp = {n: d for n, d in self.disp.items() if d["behind"]}
+        for ch in self.accel.values():
+            ch.behind = False
+        for d in self.disp.values():
+            d["behind"] = False
         self.analysis = None
         self.analysis_seq += 1
 
@@ -186,19 +194,24 @@ class Aggregator:
         with self.lock:
             return self._channel(name, topic)
 
-    def _channel(self, name: str, topic: str) -> AccelChannel:
+    def _channel(self, name: str, topic: str, t: float | None = None) -> AccelChannel:
         ch = self.accel.get(name)
         if ch is None:
             ch = self.accel[name] = AccelChannel(name, topic, self.dt, self.max_buckets, self.history_s)
             ch.x = self.disp.get(name, {}).get("x")
+            ch.behind = self._behind(t)
         return ch
+
+    def _behind(self, t: float | None) -> bool:
+        """A new channel's first sample is earlier than the run's newest: perhaps a new run."""
+        return t is not None and self.head_t is not None and t < self.head_t - _BACKWARDS_S
 
     def add_accel(self, name: str, t: float, a: float, topic: str = "") -> None:
         with self.lock:
             ch = self.accel.get(name)
             if ch is not None and ch.last_t is not None and t < ch.last_t - _BACKWARDS_S:
                 self._new_run()
-            ch = self._channel(name, topic)
+            ch = self._channel(name, topic, t)
             if not math.isfinite(a):
                 return
             ch.series.add(t, a)
@@ -216,6 +229,8 @@ class Aggregator:
                 ch.vmax = a
             if mag > self.limit:
                 ch.n_over += 1
+            if ch.behind and not self._behind(t):
+                ch.behind = False           # caught up: a late joiner's history, not a new run
             self._advance(t)
             self.total_samples += 1
             self.run_samples += 1
@@ -229,9 +244,11 @@ class Aggregator:
                 d = None
             if d is None:
                 d = self.disp[name] = {"t": None, "z": None, "zmin": math.inf, "zmax": -math.inf, "x": x,
-                                       "series": self._new_series()}
+                                       "series": self._new_series(), "behind": self._behind(t)}
             self._check_station(name, x)
             d.update(t=t, x=x, z=z)
+            if d["behind"] and not self._behind(t):
+                d["behind"] = False
             d["series"].add(t, z)
             if z < d["zmin"]:
                 d["zmin"] = z

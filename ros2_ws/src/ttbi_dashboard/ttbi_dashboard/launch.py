@@ -21,8 +21,9 @@ def dashboard_command(port: int = DEFAULT_PORT, host: str | None = None, *, scen
                       frame_rate_hz: float | None = None, python: str | None = None) -> list[str]:
     """The command line that starts the dashboard node serving http://HOST:PORT/.
 
-    ``host`` None keeps the default 127.0.0.1; ``scenario`` (a YAML file) gives the bridge length
-    for the train position view; ``foxglove_port`` also serves the topics to Foxglove. The process
+    ``host`` None keeps the default 127.0.0.1; ``scenario`` (a YAML file or bundled name) gives
+    the page the scenario's name, span, bridge frequencies and deck limit (the EN 1990 verdict),
+    RSSI positions and track weight; ``foxglove_port`` also serves the topics to Foxglove. The process
     reads ROS_DOMAIN_ID / ROS_AUTOMATIC_DISCOVERY_RANGE from its environment; SIGINT stops it cleanly.
     """
     cmd = [python or sys.executable, "-m", "ttbi_dashboard.dashboard_node", "--port", str(int(port))]

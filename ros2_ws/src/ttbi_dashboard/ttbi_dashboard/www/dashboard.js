@@ -17,7 +17,7 @@
     epoch: null, frame: null, frames: 0, lastFrameWall: 0, scale: "auto",
     channels: new Map(), wheelHists: [], wheelIds: "", leadHist: C.newHist(), dispHists: new Map(), ifaceHist: C.newHist(),
     analysis: null, analysisDirty: true, events: [], drawPending: false, drawLog: [], reconnectDelay: 500,
-    view: { follow: true, all: false, width: 2.0, end: 0 }, hoverT: null, lastRange: null,
+    view: { follow: true, all: false, width: 2.0, end: 0 }, hoverT: null, lastRange: null, sideDrawn: 0, sideKey: "",
   };
   window.ttbi = S;                                    // for tests and the benchmark
 
@@ -262,9 +262,17 @@
       : "EN 1990: all " + f.accel.length + " channels within " + f.limit + " m/s\u00b2") +
       (rawOver ? " \u00b7 raw peak over the limit on " + rawOver : "");
     es.className = "exceed-summary " + (fails ? "bad" : rawOver ? "warn" : "ok");
-    P.drawBridge(S, f, v); P.drawForces(S, f, v); P.drawDeflection(S, f, v); P.drawInterface(S, f, v);
+    // the side panels and the table at most 10 times a second (the traces with every frame),
+    // and at once when the view, the pointer or the analysis changed
+    const now = performance.now(), key = (v.live ? "live" : v.t0 + ":" + v.t1) + ":" + v.hoverT;
+    if (now - S.sideDrawn >= 100 || key !== S.sideKey || S.analysisDirty) {
+      S.sideDrawn = now; S.sideKey = key;
+      P.drawBridge(S, f, v); P.drawForces(S, f, v); P.drawDeflection(S, f, v); P.drawInterface(S, f, v);
+      P.updateVerdict(S, f);
+      S.shownAnalysis = S.analysis;                   // what the cards and the table show now
+    }
     if (S.analysisDirty) { S.analysisDirty = false; P.updateLog(S, jumpTo); }
-    P.updateVerdict(S, f); updateStatus();
+    updateStatus();
     $("footer").textContent = "buckets of " + (f.dt * 1e3).toFixed(2) + " ms (min/max) over the whole run (up to " + S.cfg.history_s +
       " s) \u00b7 " + S.cfg.frame_rate_hz + " frames/s \u00b7 frames received " + S.frames + " \u00b7 skipped by the node for this page " +
       (f.dropped || 0) + " \u00b7 samples this run " + f.run_samples.toLocaleString("en-US") + " \u00b7 node " + (S.cfg.node || "") +
