@@ -151,7 +151,8 @@ def test_twin_bag_metadata_names_scenario_frequencies_and_stations(tmp_path):
         assert yaml.safe_load(custom[key]) == pytest.approx(summary[key], rel=1e-12), key
     assert yaml.safe_load(custom["station_x_m"]) == {"midspan": 12.5, "quarter": 6.25}
     with AnyReader([out / "bag"]) as reader:            # the bag still opens as a whole, every sample in it
-        assert reader.message_count == 6 * summary["samples"] + summary["steps"]   # /clock, 2 + 2 stations, body
+        # /clock, 2 + 2 stations, body and the wheel-rail forces, all at every sample (the twin's default)
+        assert reader.message_count == 7 * summary["samples"]
 
 
 def test_twin_foxglove_port_is_an_option_that_needs_the_dashboard():

@@ -1,4 +1,4 @@
-"""The twin's lockstep transport (ttbi_twin.lockstep): raw fixed-layout bytes over a topic pair per
+"""The twin's lockstep transport (ttbi_io.lockstep, ttbi_twin.lockstep_client): raw fixed-layout bytes over a topic pair per
 node, waited for on a wait set of its own instead of rclpy's executor.
 
 - the rclpy internals it relies on are there (and a missing one is named loudly);
@@ -21,9 +21,10 @@ import yaml
 
 from ttbi_common.scenario import load_scenario_file
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
-from ttbi_twin import rclpy_waitset
-from ttbi_twin.flat_wire import KIND_CALL, FlatLayout, WireError, frame, unframe
-from ttbi_twin.lockstep import LockstepServer, ReplyHub, TopicLink
+from ttbi_io import rclpy_waitset
+from ttbi_io.flat_wire import KIND_CALL, FlatLayout, WireError, frame, unframe
+from ttbi_io.lockstep import LockstepServer
+from ttbi_twin.lockstep_client import ReplyHub, TopicLink
 
 from ros_processes import DomainIds
 from test_twin import RUN_TIMEOUT_S, in_process, scenario_path, start_twin

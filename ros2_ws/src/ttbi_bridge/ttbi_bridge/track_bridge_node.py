@@ -12,7 +12,7 @@ Optional Gaussian sensor noise (seeded) is added to what is published; the coord
 receives the noise-free values. With ``transport`` waitset (default) the same step requests also
 come as raw bytes over the lockstep topics, served without rclpy's executor, and the sensor
 messages are made and published after the answer has gone out, while the coordinator iterates
-(ttbi_twin.lockstep). A thin adapter: the physics is ttbi_bridge.track_bridge_model.
+(ttbi_io.lockstep). A thin adapter: the physics is ttbi_bridge.track_bridge_model.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake,
 from ttbi_io.sample_messages import bridge_sample_messages
 from ttbi_interfaces.msg import InterfaceForce
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep
-from ttbi_twin.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
+from ttbi_io.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
 
 from .track_bridge_model import TrackBridgeModel
 from .track_bridge_scenario import parse_bridge, parse_sensors, parse_track

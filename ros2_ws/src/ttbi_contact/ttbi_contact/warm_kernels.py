@@ -33,8 +33,11 @@ def warm() -> int:
     from .rigid_wheel_path import RigidWheelPathProfile, tabulate_centre_path
 
     steps = 0
-    for compiled in (True, False):      # the in-process step (compiled_step.py), the twin's method path
-        steps += _default_steps_into_the_rssi(compiled)
+    from .step_paths import STEP_COMPILED, STEP_METHODS, STEP_SPLIT
+
+    # the in-process step (compiled_step.py), the twin coordinator's split kernels, the method path
+    for path in (STEP_COMPILED, STEP_SPLIT, STEP_METHODS):
+        steps += _default_steps_into_the_rssi(path)
     rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
     actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
     # The rigid-wheel path table of contact.search: rigid_wheel_path (its run uses the kernels above),
@@ -44,13 +47,12 @@ def warm() -> int:
     return steps
 
 
-def _default_steps_into_the_rssi(compiled: bool) -> int:
-    """Steps of the default scenario's schedule until five of them had a wheel on a wide
-    detection zone."""
+def _default_steps_into_the_rssi(path: str) -> int:
+    """Steps of the default scenario's schedule on the step path ``path`` (step_paths) until five
+    of them had a wheel on a wide detection zone."""
     from .simulation import load_simulation
-    from .step_paths import STEP_COMPILED, STEP_METHODS
 
-    sim = load_simulation(None, STEP_COMPILED if compiled else STEP_METHODS)
+    sim = load_simulation(None, path)
     stm = sim.stm
     stm.static_start()
     wide_steps = 0

@@ -9,7 +9,7 @@ track-bridge nodes (any start order; each answers the handshake only after runni
 kernels once, which on a busy machine can take minutes: hence the generous peer_timeout_s)
 and checks with the handshake that they run the same scenario; then runs the same time loop as
 the in-process runner (ttbi_contact.runner.run_simulation) with the subsystems behind ROS 2
-(ttbi_twin.ros_proxies), owning the clock. ``transport`` (ttbi_twin.lockstep): waitset (default),
+(ttbi_twin.ros_proxies), owning the clock. ``transport`` (ttbi_io.lockstep): waitset (default),
 the step requests as raw bytes over the lockstep topics, waited for without rclpy's executor;
 executor, the step services through rclpy's executor (the handshake goes over the handshake
 services either way). Publishes /clock and the wheel-rail forces
@@ -51,7 +51,8 @@ from ttbi_contact.step_paths import STEP_SPLIT
 from ttbi_interfaces.msg import WheelRailForces
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 
-from .lockstep import TRANSPORT_WAITSET, ReplyHub, TopicLink, declare_transport
+from ttbi_io.lockstep import TRANSPORT_WAITSET, declare_transport
+from .lockstep_client import ReplyHub, TopicLink
 from .ros_proxies import LockstepExchange, PeerLost, ServiceLink, TrackBridgeProxy, VehicleProxy
 
 

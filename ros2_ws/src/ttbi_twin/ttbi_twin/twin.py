@@ -46,7 +46,7 @@ from ttbi_io.bag_metadata import set_bag_custom_data
 from ttbi_contact.run_output import bag_custom_data
 from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
 
-from .lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
 
 RECORDER_MODULE = "ttbi_record.recorder"
 REPAIR_MODULE = "ttbi_record.repair"

@@ -34,7 +34,7 @@ from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_contact.step_paths import STEP_SPLIT
 
-from .lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
 from .twin import RECORDER_MODULE, node_command, stop_process, twin_environment
 
 

@@ -7,7 +7,7 @@ Serves /ttbi/vehicle/step (the vehicle side of the STM exchange, docs/design.md)
 /ttbi/vehicle/handshake, and publishes /ttbi/vehicle/<car>/body_accel (sensor_msgs/Imu) at
 every sample the coordinator commits. With ``transport`` waitset (default) the same step
 requests also come as raw bytes over the lockstep topics, served without rclpy's executor, and
-the sample is published after the answer has gone out (ttbi_twin.lockstep). A thin adapter:
+the sample is published after the answer has gone out (ttbi_io.lockstep). A thin adapter:
 the physics is ttbi_vehicle.vehicle_model.
 """
 
@@ -26,7 +26,7 @@ from ttbi_io.ros_support import (SERVICE_QOS, WARM_UP_STEPS_S, answer_handshake,
                                  warm_up_kernels)
 from ttbi_io.sample_messages import vehicle_sample_messages
 from ttbi_interfaces.srv import Handshake, VehicleStep
-from ttbi_twin.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
+from ttbi_io.lockstep import TRANSPORT_WAITSET, declare_transport, spin_lockstep_node
 
 from .vehicle_model import VehicleModel
 from .vehicle_scenario import parse_vehicle

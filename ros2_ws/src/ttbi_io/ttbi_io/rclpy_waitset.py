@@ -3,7 +3,7 @@
 rclpy has no public API to wait for a subscription or a service without an executor, and its
 executors rebuild the wait set from every entity of the node, make a Task per callback and, for
 a timed ``spin_once``, a Timer, before every callback: about 40 % of the twin's CPU per step went
-there (BENCHMARKS.md). The lockstep loops (ttbi_twin.lockstep) wait on a wait set of their own
+there (BENCHMARKS.md). The lockstep loops (ttbi_io.lockstep) wait on a wait set of their own
 with just the entities they serve, take raw (serialized) messages and answer services directly,
 through what rclpy's own executor and ``rclpy.wait_for_message`` call:
 
@@ -43,7 +43,7 @@ def check_rclpy_internals() -> None:
         if kind is None or not hasattr(kind, method):
             missing.append(f"_rclpy.{cls}.{method}")
     if missing:
-        raise RclpyInternalsChanged("rclpy changed: the lockstep transport (ttbi_twin.rclpy_waitset) needs "
+        raise RclpyInternalsChanged("rclpy changed: the lockstep transport (ttbi_io.rclpy_waitset) needs "
                                     + ", ".join(missing) + "; run the twin with transport:=executor meanwhile")
 
 

@@ -1,6 +1,6 @@
 """Raw fixed-layout bytes for the lockstep exchange: a flat message as one struct plus its arrays.
 
-The lockstep transport (ttbi_twin.lockstep) carries the very fields of the step services'
+The lockstep transport (ttbi_io.lockstep) carries the very fields of the step services'
 requests and responses (ttbi_interfaces VehicleStep, TrackBridgeStep), but not as rosidl
 objects: building and serializing a TrackBridgeStep.Request took about 140 us a step, decoding
 one on the other side as much again, against about 20 us for these bytes (BENCHMARKS.md).

@@ -1,0 +1,148 @@
+"""The coordinator's side of the lockstep transport (ttbi_io.lockstep: the wire, the topics and
+the nodes' side): one wait set over the reply topics of both links, and a link per node with the
+interface of ros_proxies.ServiceLink."""
+
+from __future__ import annotations
+
+import time
+
+from std_msgs.msg import UInt8MultiArray
+
+from ttbi_io.flat_wire import KIND_CALL, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
+from ttbi_io.lockstep import LOCKSTEP_QOS, WAIT_SLICE_S, ignore_message, reply_topic, request_topic
+from ttbi_io.rclpy_waitset import EntityWaitSet, take_raw
+
+from .ros_proxies import PendingCall
+
+
+class ReplyHub:
+    """The coordinator's one wait set over the reply topics of all its links."""
+
+    def __init__(self, node):
+        self.node = node
+        self.links = []
+        self.idle = []              # work to do while waiting for replies (callables; in order)
+        self._wait_set = None
+
+    def add(self, link: "TopicLink") -> None:
+        self.links.append(link)
+        self._wait_set = EntityWaitSet(self.node.context, [link.subscription for link in self.links])
+
+    def pump(self, timeout_s: float = WAIT_SLICE_S) -> None:
+        """Hand every reply there is to its link; if there is none, do the idle work, and then
+        wait up to ``timeout_s`` for replies."""
+        if self._take_all(self.links):
+            return
+        if self.idle:
+            self.run_idle()
+            if self._take_all(self.links):
+                return
+        ready, _ = self._wait_set.wait(timeout_s)
+        self._take_all([link for link in self.links if link.subscription in ready])
+
+    def run_idle(self) -> None:
+        """Do the idle work queued so far (the coordinator's sample publications)."""
+        while self.idle:
+            self.idle.pop(0)()
+
+    @staticmethod
+    def _take_all(links) -> bool:
+        took = False
+        for link in links:
+            while (data := take_raw(link.subscription)) is not None:
+                link.on_frame(data)
+                took = True
+        return took
+
+    def connect(self, deadline: float, ping_period_s: float = 0.1) -> None:
+        """Ping every link until it answers (both directions matched); TimeoutError naming the
+        nodes that did not answer by ``deadline`` (time.monotonic)."""
+        next_ping = 0.0
+        while not all(link.connected for link in self.links):
+            now = time.monotonic()
+            if now > deadline:
+                silent = [link.peer for link in self.links if not link.connected]
+                raise TimeoutError(f"no answer on the lockstep topics from the {' and '.join(silent)} node")
+            if now >= next_ping:
+                for link in self.links:
+                    if not link.connected:
+                        link.ping()
+                next_ping = now + ping_period_s
+            self.pump(min(WAIT_SLICE_S, ping_period_s))
+
+
+class ReplySlot:
+    """A request on its way over a TopicLink, with the interface of an rclpy Future that
+    ros_proxies.PendingCall uses (``done``, ``result``)."""
+
+    __slots__ = ("link", "number", "data")
+
+    def __init__(self, link: "TopicLink", number: int):
+        self.link = link
+        self.number = number
+        self.data = None
+
+    def done(self) -> bool:
+        return self.data is not None
+
+    def result(self):
+        data, offset, end = self.data
+        return self.link.response_layout.decode(data, offset, end)
+
+
+class TopicLink:
+    """One node's step service, reached over its lockstep topic pair; the interface of
+    ros_proxies.ServiceLink (``new_request``, ``send``, ``call``, ``wait_a_little``, ``cancel``)."""
+
+    def __init__(self, node, hub: ReplyHub, srv_type, node_key: str, service: str, peer: str, call_timeout_s: float):
+        self.node = node
+        self.hub = hub
+        self.srv_type = srv_type
+        self.service = service
+        self.peer = peer
+        self.call_timeout_s = call_timeout_s
+        self.request_layout = FlatLayout(srv_type.Request)
+        self.response_layout = FlatLayout(srv_type.Response)
+        self.publisher = node.create_publisher(UInt8MultiArray, request_topic(node_key), LOCKSTEP_QOS)
+        self.subscription = node.create_subscription(UInt8MultiArray, reply_topic(node_key), ignore_message, LOCKSTEP_QOS,
+                                                     raw=True)
+        self.connected = False
+        self._number = 0
+        self._waiting = {}          # request number -> ReplySlot
+        hub.add(self)
+
+    def new_request(self):
+        return self.request_layout.new()
+
+    def send(self, request):
+        self._number += 1
+        slot = ReplySlot(self, self._number)
+        self._waiting[slot.number] = slot
+        self.publisher.publish(frame(slot.number, KIND_CALL, self.request_layout.encode(request)))
+        return PendingCall(self, slot, request)
+
+    def call(self, request):
+        return self.send(request).response()
+
+    def wait_a_little(self) -> None:
+        self.hub.pump()
+
+    def cancel(self, slot: ReplySlot) -> None:
+        self._waiting.pop(slot.number, None)
+
+    def ping(self) -> None:
+        self._number += 1
+        self.publisher.publish(frame(self._number, KIND_PING))
+
+    def on_frame(self, data: bytes) -> None:
+        try:
+            number, kind, offset, end = unframe(data)
+        except WireError as exc:
+            self.node.get_logger().warning(f"dropped a frame from the {self.peer} node: {exc}")
+            return
+        if kind == KIND_PONG:
+            self.connected = True
+        elif kind == KIND_REPLY:
+            slot = self._waiting.pop(number, None)
+            if slot is not None:
+                slot.data = (bytearray(data), offset, end)
