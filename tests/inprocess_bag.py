@@ -16,17 +16,23 @@ SCENARIO = REPO / "ros2_ws/src/ttbi_contact/ttbi_contact/scenarios/paper_base_14
 DURATION_S = 0.05
 
 
-def short_run(folder: Path) -> Path:
-    """Run the base model for DURATION_S in one process into ``folder``; returns the folder."""
+def inprocess_run(folder: Path, duration_s: float) -> tuple[Path, Path]:
+    """The base model for ``duration_s`` in one process (its bag as scripts/run_scenario.sh
+    writes it) into ``folder``; returns (scenario file, run folder)."""
     data = yaml.safe_load(SCENARIO.read_text())
-    data["run"]["duration_s"] = DURATION_S
+    data["run"]["duration_s"] = duration_s
     folder.mkdir(parents=True, exist_ok=True)
     scenario = folder / "short.yaml"
     scenario.write_text(yaml.safe_dump(data, sort_keys=False))
     out = subprocess.run([sys.executable, "-m", "ttbi_contact.runner", str(scenario), "--output", str(folder / "run"),
                           "--quiet"], env=child_env(), capture_output=True, text=True, timeout=1800)
     assert out.returncode == 0, out.stdout + out.stderr
-    return folder / "run"
+    return scenario, folder / "run"
+
+
+def short_run(folder: Path) -> Path:
+    """Run the base model for DURATION_S in one process into ``folder``; returns the run folder."""
+    return inprocess_run(folder, DURATION_S)[1]
 
 
 # A subscriber with the dashboard's QoS (reliable, transient-local, keep-last 5000) on the given

@@ -9,25 +9,18 @@ the samples) with generous timeouts only so that a broken run ends. A screenshot
 in test-artifacts/dashboard.png (and dashboard-twin.png, dashboard-restart.png).
 """
 
-import asyncio
-import http.client
-import json
-import os
 import re
 import signal
 import subprocess
 import sys
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ttbi_dashboard import dashboard_command
-from ttbi_io.cdr import decode_imu_z
-
-from foxglove_frames import read_frame
+from dashboard_processes import http_get, published, start_dashboard, start_source
+from inprocess_bag import inprocess_run
 from ros_processes import DomainIds, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,56 +31,6 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networki
 
 _DOMAINS = DomainIds(80, 4)
 fresh_domain = _DOMAINS.fresh
-
-
-def wait_for_log(procs, name, pattern, timeout_s=300.0) -> re.Match:
-    deadline = time.monotonic() + timeout_s
-    proc = procs.procs[name]
-    while time.monotonic() < deadline:
-        m = re.search(pattern, procs.log(name))
-        if m:
-            return m
-        if proc.poll() is not None:
-            break
-        time.sleep(0.1)
-    raise AssertionError(f"{name}: no {pattern!r} in its log:\n{procs.log(name)}")
-
-
-def start_dashboard(procs, domain, name="dashboard", **options):
-    proc = procs.start(name, dashboard_command(0, **options), ros_env(domain))
-    port = int(wait_for_log(procs, name, r"serving http://127\.0\.0\.1:(\d+)/").group(1))
-    return proc, port
-
-
-def start_source(procs, domain, tmp_path, name="source", *, over=2, over_peak=4.2, duration=2.0, seed=0,
-                 rate=1000.0, linger=600.0, channels=8):
-    out = tmp_path / f"{name}.npz"
-    cmd = [sys.executable, "-m", "ttbi_io.synthetic", "deck", "--channels", str(channels),
-           "--duration", str(duration), "--rate", str(rate), "--seed", str(seed), "--output", str(out),
-           "--wait-subscribers", "300", "--linger", str(linger)]
-    if over is not None:
-        cmd += ["--over", str(over), "--over-peak", str(over_peak)]
-    return procs.start(name, cmd, ros_env(domain)), out
-
-
-PUBLISHED_KEYS = {"t", "acc", "disp", "x", "stations", "pub_wall"}
-
-
-def published(path: Path, timeout_s=600.0) -> dict:
-    """What the synthetic source published, once it has written the whole file: an .npz (zip)
-    whose end has not been written yet does not open, or lacks arrays."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        try:
-            with np.load(path) as z:
-                data = {k: z[k] for k in z.files}
-            if PUBLISHED_KEYS <= data.keys():
-                return data
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile):
-            pass                    # not there yet, or still being written
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{path} was not written completely within {timeout_s:g} s")
-        time.sleep(0.1)
 
 
 @pytest.fixture(scope="module")
@@ -214,6 +157,53 @@ def assert_peaks_shown(page, pub):
 
 # --- 1. known data: traces, peaks, the channel over the limit, a screenshot -----------------------------
 
+def assert_scrubbing(page):
+    """Pause, zoom in to a 1 s view, slide back to t = 1.5 s of the synthetic run: the view and
+    the train drawn where it was then; then the whole run in view."""
+    page.click("#pause-btn")
+    assert page.get_attribute("#pause-btn", "data-follow") == "false"
+    page.click("#zoom-in")
+    page.wait_for_function("() => Math.abs(window.ttbi.viewRange().t1 - window.ttbi.viewRange().t0 - 1.0) < 1e-9")
+    set_slider(page, 1.5)
+    view = page.evaluate("window.ttbi.viewRange()")
+    assert view["t0"] == pytest.approx(0.5) and not view["live"] and view["tc"] == pytest.approx(1.5)
+    from ttbi_io.synthetic import BRIDGE_L, train_wheels
+    speed = 140 / 3.6
+    lead_at = -0.45 * speed * 2.0 + BRIDGE_L / 2 + float(np.max(train_wheels()[1])) + speed * 1.502   # bucket 1.500-1.5025 s
+    text = page.locator("#train-info").inner_text()
+    m = re.search(r"At t = 1\.500 s: leading wheel at x = (-?[0-9.]+) m", text)
+    assert m and float(m.group(1)) == pytest.approx(lead_at, abs=0.011), text
+    assert trace_pixels(page, "span_3_9") > 100
+    page.click("#all-btn")                      # the whole run in view
+    page.wait_for_function("() => window.ttbi.viewRange().t0 <= 0 && window.ttbi.viewRange().t1 >= 2.0")
+    ARTIFACTS.mkdir(exist_ok=True)
+    page.screenshot(path=str(ARTIFACTS / "dashboard-whole-run.png"), full_page=True)
+
+
+def assert_exports(page, port, pub, stations, n):
+    """CSV of the run and of the view, and the PNG of the page."""
+    # CSV export: the samples as published
+    status, body = http_get(port, "/run.csv")
+    lines = body.decode().splitlines()
+    assert status == 200 and lines[0] == "t_s," + ",".join(f"{s}_acc_mps2" for s in stations) and len(lines) == n + 1
+    table = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    assert np.allclose(table[:, 0], pub["t"], rtol=0, atol=1e-9)           # the stamps (ns), in s
+    assert np.array_equal(table[:, 1:], pub["acc"])
+    status, body = http_get(port, "/run.csv?t0=0.5&t1=0.502")
+    assert len(body.decode().splitlines()) == 4
+    assert http_get(port, "/run.csv?t0=abc")[0] == 400
+    with page.expect_download() as download:
+        page.click("#csv-view-btn")
+    assert Path(download.value.path()).read_text().count("\n") == 2 * 1000 + 2        # 2 s of view: t = 0 to 2 s
+    # PNG export: the page as one image
+    with page.expect_download() as download:
+        page.click("#png-btn")
+    png = Path(download.value.path()).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
+    assert width == 1600 and height >= 1000
+
+
 @pytest.mark.browser
 @pytest.mark.ros
 def test_page_shows_the_true_peak_and_marks_the_channel_over_the_limit(procs, page, tmp_path):
@@ -263,46 +253,8 @@ def test_page_shows_the_true_peak_and_marks_the_channel_over_the_limit(procs, pa
     assert [row[1] for row in log] == ["span_3_9"] * len(log) and ["span_3_9", "raw"] == log[0][1:3]
     assert float(log[0][3]) == 4.2 and float(log[0][4]) == pytest.approx(pub["t"][i0], abs=1e-9)
 
-    # scrubbing: pause, zoom in, slide back to t = 1.5 s: the view, the train drawn where it was then
-    page.click("#pause-btn")
-    assert page.get_attribute("#pause-btn", "data-follow") == "false"
-    page.click("#zoom-in")
-    page.wait_for_function("() => Math.abs(window.ttbi.viewRange().t1 - window.ttbi.viewRange().t0 - 1.0) < 1e-9")
-    set_slider(page, 1.5)
-    view = page.evaluate("window.ttbi.viewRange()")
-    assert view["t0"] == pytest.approx(0.5) and not view["live"] and view["tc"] == pytest.approx(1.5)
-    from ttbi_io.synthetic import BRIDGE_L, train_wheels
-    speed = 140 / 3.6
-    lead_at = -0.45 * speed * 2.0 + BRIDGE_L / 2 + float(np.max(train_wheels()[1])) + speed * 1.502   # bucket 1.500-1.5025 s
-    text = page.locator("#train-info").inner_text()
-    m = re.search(r"At t = 1\.500 s: leading wheel at x = (-?[0-9.]+) m", text)
-    assert m and float(m.group(1)) == pytest.approx(lead_at, abs=0.011), text
-    assert trace_pixels(page, "span_3_9") > 100
-    page.click("#all-btn")                      # the whole run in view
-    page.wait_for_function("() => window.ttbi.viewRange().t0 <= 0 && window.ttbi.viewRange().t1 >= 2.0")
-    ARTIFACTS.mkdir(exist_ok=True)
-    page.screenshot(path=str(ARTIFACTS / "dashboard-whole-run.png"), full_page=True)
-
-    # CSV export: the samples as published
-    status, body = http_get(port, "/run.csv")
-    lines = body.decode().splitlines()
-    assert status == 200 and lines[0] == "t_s," + ",".join(f"{s}_acc_mps2" for s in stations) and len(lines) == n + 1
-    table = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    assert np.allclose(table[:, 0], pub["t"], rtol=0, atol=1e-9)           # the stamps (ns), in s
-    assert np.array_equal(table[:, 1:], pub["acc"])
-    status, body = http_get(port, "/run.csv?t0=0.5&t1=0.502")
-    assert len(body.decode().splitlines()) == 4
-    assert http_get(port, "/run.csv?t0=abc")[0] == 400
-    with page.expect_download() as download:
-        page.click("#csv-view-btn")
-    assert Path(download.value.path()).read_text().count("\n") == 2 * 1000 + 2        # 2 s of view: t = 0 to 2 s
-    # PNG export: the page as one image
-    with page.expect_download() as download:
-        page.click("#png-btn")
-    png = Path(download.value.path()).read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
-    assert width == 1600 and height >= 1000
+    assert_scrubbing(page)
+    assert_exports(page, port, pub, stations, n)
     assert page.errors == []
 
 
@@ -345,23 +297,6 @@ def test_page_follows_the_live_twin(procs, page, tmp_path):
 # --- 1b. an in-process bag replayed: the live run's page, markers, the RSSI estimate, then another scenario --
 
 REPLAY_S = 0.3          # simulated s of the default scenario: the train onto the span, two axles over the RSSI
-
-
-def inprocess_run(folder: Path, duration_s: float) -> tuple[Path, Path]:
-    """The default scenario for ``duration_s`` in one process (its bag as scripts/run_scenario.sh
-    writes it); returns (scenario file, run folder)."""
-    import yaml
-    from inprocess_bag import SCENARIO
-    from workspace import child_env
-    data = yaml.safe_load(SCENARIO.read_text())
-    data["run"]["duration_s"] = duration_s
-    folder.mkdir(parents=True, exist_ok=True)
-    scenario = folder / "short.yaml"
-    scenario.write_text(yaml.safe_dump(data, sort_keys=False))
-    out = subprocess.run([sys.executable, "-m", "ttbi_contact.runner", str(scenario), "--output", str(folder / "run"),
-                          "--quiet"], env=child_env(), capture_output=True, text=True, timeout=1800)
-    assert out.returncode == 0, out.stdout + out.stderr
-    return scenario, folder / "run"
 
 
 ESTIMATE_PUBLISHER = r'''
@@ -516,196 +451,3 @@ def test_dashboard_started_first_then_a_restarted_source(procs, page, tmp_path):
     counts = page.evaluate("window.ttbi.frame.accel.map(a => a.n)")
     assert counts == [pub2["t"].size] * 8
     assert page.errors == []
-
-
-# --- 3. loopback only, 404 elsewhere, malformed WebSocket messages, Ctrl-C --------------------------------
-
-def tcp_listening(pid: int) -> list:
-    import psutil
-    return sorted({(c.laddr.ip, c.laddr.port) for c in psutil.Process(pid).net_connections(kind="tcp")
-                   if c.status == psutil.CONN_LISTEN})
-
-
-def run_async(coro):
-    """asyncio.run in a thread of its own (Playwright's sync API keeps a loop in this one)."""
-    from concurrent.futures import ThreadPoolExecutor
-    with ThreadPoolExecutor(1) as pool:
-        return pool.submit(asyncio.run, coro).result()
-
-
-def http_get(port, path):
-    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
-    conn.request("GET", path)
-    resp = conn.getresponse()
-    body = resp.read()
-    conn.close()
-    return resp.status, body
-
-
-async def _ws_session(port, messages):
-    from tornado.websocket import websocket_connect
-    conn = await websocket_connect(f"ws://127.0.0.1:{port}/ws")
-    hello = json.loads(await asyncio.wait_for(conn.read_message(), 10))
-    replies = []
-    for m in messages:
-        await conn.write_message(m, binary=isinstance(m, bytes))
-    deadline = time.monotonic() + 20
-    while len([r for r in replies if r.get("type") in ("error", "pong", "ack")]) < len(messages) \
-            and time.monotonic() < deadline:
-        raw = await asyncio.wait_for(conn.read_message(), 10)
-        if raw is None:
-            break
-        replies.append(json.loads(raw))
-    conn.close()
-    return hello, replies
-
-
-async def _ws_oversized(port):
-    from tornado.websocket import websocket_connect
-    conn = await websocket_connect(f"ws://127.0.0.1:{port}/ws")
-    await conn.write_message("x" * 100_000)
-    while True:                                   # the server closes this connection
-        msg = await asyncio.wait_for(conn.read_message(), 20)
-        if msg is None:
-            return conn.close_code
-
-
-@pytest.mark.ros
-def test_loopback_only_404_elsewhere_and_malformed_messages_do_not_crash_the_node(procs, tmp_path):
-    domain = fresh_domain()
-    node, port = start_dashboard(procs, domain)
-    listening = tcp_listening(node.pid)
-    assert ("127.0.0.1", port) in listening
-    assert all(ip == "127.0.0.1" for ip, _ in listening), listening      # nothing on 0.0.0.0 or ::
-
-    for path, ctype in (("/", "text/html"), ("/dashboard.js", "javascript"), ("/dashboard.css", "text/css"),
-                        ("/favicon.svg", "image/svg+xml"), ("/status.json", "application/json")):
-        status, body = http_get(port, path)
-        assert status == 200 and body, path
-    for path in ("/nope", "/index.html", "/web/index.html", "/www/index.html", "/dashboard.js/x", "/../setup.py",
-                 "/%2e%2e/%2e%2e/etc/passwd", "/static/dashboard.js", "/favicon.ico", "//dashboard.js",
-                 "/dashboard.js.map", "/ws/x"):
-        status, _ = http_get(port, path)
-        assert status == 404, path
-    # the page needs nothing from elsewhere
-    for path in ("/", "/dashboard.js", "/dashboard.css"):
-        text = http_get(port, path)[1].decode()
-        assert not re.search(r"""(src|href)\s*=\s*["']?(https?:)?//|url\(\s*["']?(https?:)?//|@import|fetch\(""",
-                             text), path
-
-    bad = ["not json", "[1, 2, 3]", '{"type": 5}', '{"type": "bogus"}', "{}", "null", '"str"',
-           b"\x00\xff\x10binary", "[" * 2000 + "]" * 2000, '{"type": "ping", "id": {"a": 1}}']
-    hello, replies = run_async(_ws_session(port, bad))
-    assert hello["type"] == "hello" and hello["config"]["limit_mps2"] == 3.5
-    kinds = [r["type"] for r in replies if r["type"] != "frame"]
-    assert kinds.count("error") == len(bad) - 1 and kinds.count("pong") == 1
-    assert run_async(_ws_oversized(port)) is not None
-    assert node.poll() is None
-    hello, replies = run_async(_ws_session(port, ['{"type": "ping", "id": 7}']))
-    assert {"type": "pong", "id": 7}.items() <= [r for r in replies if r["type"] == "pong"][0].items()
-    status = json.loads(http_get(port, "/status.json")[1])
-    assert status["ok"] and status["bad_messages"] >= len(bad) - 1
-
-    node.send_signal(signal.SIGINT)                     # Ctrl-C: clean stop
-    assert node.wait(timeout=120) == 0, procs.log("dashboard")
-    assert "dashboard: stopping" in procs.log("dashboard")
-    assert "Traceback" not in procs.log("dashboard")
-
-
-@pytest.mark.ros
-def test_a_taken_port_is_a_clear_error(procs):
-    domain = fresh_domain()
-    _, port = start_dashboard(procs, domain)
-    second = procs.start("second", dashboard_command(port), ros_env(domain))
-    assert second.wait(timeout=300) == 2
-    assert f"cannot listen on 127.0.0.1:{port}" in procs.log("second")
-
-
-def test_help_and_the_start_script():
-    env = ros_env(fresh_domain())
-    out = subprocess.run(dashboard_command(8765) + ["--help"], env=env, capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0
-    for flag in ("--port", "--host", "--limit", "--window", "--foxglove-port", "--scenario"):
-        assert flag in out.stdout
-    script = REPO / "scripts" / "dashboard.sh"
-    assert os.access(script, os.X_OK)
-    out = subprocess.run(["bash", str(script), "--help"], env=env, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0 and "--foxglove-port" in out.stdout, out.stderr
-
-
-# --- Foxglove -------------------------------------------------------------------------------------------
-
-async def _foxglove_client(port, want_topic, timeout_s=60.0, resubscribe_s=3.0):
-    """Connect, collect the advertised channels, subscribe to ``want_topic``, return the first
-    message on it. Like a live client, it subscribes again when nothing came for ``resubscribe_s``:
-    on a loaded machine foxglove-sdk 0.30 can refuse a subscription to a channel it has just
-    advertised ("attempted to subscribe to unknown channel"), a race inside the server."""
-    from tornado.websocket import websocket_connect
-    conn = await websocket_connect(f"ws://127.0.0.1:{port}/",
-                                   subprotocols=["foxglove.websocket.v1", "foxglove.sdk.v1"])
-    selected = conn.selected_subprotocol
-    server_info, channels, payload = None, {}, None
-    deadline = time.monotonic() + timeout_s
-    subscription_ids = []
-    last_subscribe = 0.0
-    while time.monotonic() < deadline and payload is None:
-        if want_topic in channels and time.monotonic() - last_subscribe > resubscribe_s:
-            if subscription_ids:
-                await conn.write_message(json.dumps({"op": "unsubscribe", "subscriptionIds": subscription_ids[-1:]}))
-            subscription_ids.append(len(subscription_ids) + 1)
-            await conn.write_message(json.dumps({"op": "subscribe", "subscriptions": [
-                {"id": subscription_ids[-1], "channelId": channels[want_topic]["id"]}]}))
-            last_subscribe = time.monotonic()
-        frame = await read_frame(conn)
-        if frame is None:
-            break
-        if frame[0] == "json":
-            m = frame[1]
-            if m["op"] == "serverInfo":
-                server_info = m
-            elif m["op"] == "advertise":
-                channels.update({c["topic"]: c for c in m["channels"]})
-        elif frame[0] == "data":
-            _, sub_id, log_time, data = frame
-            if sub_id in subscription_ids:
-                payload = (log_time, data)
-    conn.close()
-    return selected, server_info, channels, payload
-
-
-@pytest.mark.ros
-def test_foxglove_client_gets_the_channel_list_and_cdr_messages(procs, tmp_path):
-    domain = fresh_domain()
-    node, _ = start_dashboard(procs, domain, foxglove_port=0)
-    fox_port = int(wait_for_log(procs, "dashboard", r"foxglove: ws://127\.0\.0\.1:(\d+)").group(1))
-    assert all(ip == "127.0.0.1" for ip, _ in tcp_listening(node.pid))
-    # The source starts publishing when the dashboard subscribes; the Foxglove client subscribes
-    # a moment later (seconds on a loaded machine) and takes the first message it gets then.
-    _, npz = start_source(procs, domain, tmp_path, over=None, duration=15.0)
-    topic = "/ttbi/bridge/accel/span_1_9"
-    selected, info, channels, payload = run_async(_foxglove_client(fox_port, topic))
-    assert selected == "foxglove.sdk.v1"
-    assert info["op"] == "serverInfo"
-    ch = channels[topic]
-    assert ch["encoding"] == "cdr" and ch["schemaName"] == "sensor_msgs/msg/Imu" and ch["schemaEncoding"] == "ros2msg"
-    assert "linear_acceleration" in ch["schema"]
-    assert {"/clock", "/ttbi/contact/wheel_rail_force", "/ttbi/bridge/displacement/span_1_9"} <= set(channels)
-    assert channels["/ttbi/contact/wheel_rail_force"]["schemaName"] == "ttbi_interfaces/msg/WheelRailForces"
-    assert payload is not None
-    log_time, data = payload
-    t, a = decode_imu_z(bytes(data))
-    pub = published(npz)
-    i = int(round(t / 1e-3))
-    assert a == pub["acc"][i, 0] and log_time == int(round(t * 1e9))     # bytes forwarded unchanged
-
-
-def test_foxglove_layout_plots_the_accelerometers():
-    layout = json.loads((REPO / "foxglove" / "ttbi_accelerometers.json").read_text())
-    paths = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
-    accel = [p for p in paths if p.startswith("/ttbi/bridge/accel/")]
-    assert len(accel) >= 7 and all(p.endswith(".linear_acceleration.z") for p in accel)
-
-    def panels(node):
-        return [node] if isinstance(node, str) else panels(node["first"]) + panels(node["second"])
-
-    assert set(panels(layout["layout"])) == set(layout["configById"])

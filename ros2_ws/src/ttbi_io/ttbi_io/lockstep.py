@@ -119,32 +119,14 @@ def spin_lockstep_node(make_node, srv_type, node_key: str, args=None) -> int:
     """ttbi_io.ros_support.spin_node for a node of the lockstep, by its ``transport`` parameter:
     executor, rclpy.spin; waitset, a LockstepServer with ``node.on_step`` as the handler. Exit
     code 0 on a clean shutdown (Ctrl-C, SIGTERM), 2 for a scenario or parameter error (printed)."""
-    import signal
-    import sys
-
     import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from ttbi_common.scenario import ScenarioError
 
-    # rclpy's handlers shut the context down on SIGINT and SIGTERM and chain to the handler
-    # installed before them: a no-op for SIGTERM, so that the process exits 0 (as spin_node).
-    signal.signal(signal.SIGTERM, lambda _signum, _frame: None)
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = make_node()
+    from .ros_support import spin_node
+
+    def spin(node) -> None:
         if node.transport == TRANSPORT_WAITSET:
             LockstepServer(node, srv_type, node_key, node.on_step).spin()
         else:
             rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ScenarioError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+
+    return spin_node(make_node, args, spin)

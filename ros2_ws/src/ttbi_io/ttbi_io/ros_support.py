@@ -130,9 +130,9 @@ def guarded_step(node, label: str, step, request, response):
     return response
 
 
-def spin_node(make_node, args=None) -> int:
-    """Create a node and spin it until Ctrl-C or SIGTERM; exit code 0 on a clean shutdown,
-    2 for a scenario error (printed), 1 for anything else."""
+def spin_node(make_node, args=None, spin=None) -> int:
+    """Create a node and spin it (``spin(node)``, rclpy.spin when None) until Ctrl-C or SIGTERM;
+    exit code 0 on a clean shutdown, 2 for a scenario error (printed), 1 for anything else."""
     # rclpy's handlers shut the context down on SIGINT and SIGTERM (spin then returns) and
     # chain to the handler installed before them: make that one a no-op for SIGTERM, so that
     # the process exits 0 after the clean shutdown instead of being killed by the default.
@@ -141,7 +141,7 @@ def spin_node(make_node, args=None) -> int:
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        (spin or rclpy.spin)(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ScenarioError as exc:

@@ -11,7 +11,7 @@ import numpy as np
 from mcap_ros2._dynamic import generate_dynamic
 from ttbi_io import cdr
 from ttbi_io.bag_reader import Bag, BagReadError
-from ttbi_io.constants import IMU_TYPE, POINT_TYPE, WHEEL_FORCES_TYPE
+from ttbi_io.constants import IMU_TYPE, POINT_TYPE
 
 
 class DecodeError(BagReadError):
@@ -114,32 +114,6 @@ def vector_series(bag: Bag, topic: str, decoders: Decoders | None = None):
     """(t_s from header stamps, log_time_ns, values (n, 3)) of an Imu (linear_acceleration) or a
     PointStamped (point) topic (see :func:`vector_series_many`)."""
     return vector_series_many(bag, [topic], decoders)[topic]
-
-
-def wheel_force_series(bag: Bag, topic: str, decoders: Decoders | None = None):
-    """(t_s, wheel ids, forces (n, wheels) N) of a ttbi_interfaces/WheelRailForces topic."""
-    dec = None
-    t, rows, ids = [], [], None
-    for index, m in enumerate(bag.messages([topic])):
-        try:
-            stamp, names, _x, values, _touch = cdr.decode_wheel_rail_forces(m.data, errors="strict")
-        except cdr.CdrError:
-            dec = dec or (decoders or Decoders(bag)).for_topic(topic)
-            try:
-                msg = dec(m.data)
-                stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-                names = [w.wheel_id for w in msg.wheels]
-                values = [w.force_n for w in msg.wheels]
-            except Exception as exc:  # noqa: BLE001 - whatever the bytes make the decoder raise
-                raise malformed(topic, WHEEL_FORCES_TYPE, index, m.log_time, exc) from None
-        if ids is None:
-            ids = names
-        elif names != ids:
-            raise DecodeError(f"{topic}: the set of wheels changes within the bag")
-        t.append(stamp)
-        rows.append(values)
-    ids = ids or []
-    return np.array(t, dtype=float), ids, np.array(rows, dtype=float).reshape(len(t), len(ids))
 
 
 def flatten(value: Any, prefix: str = "", out: dict | None = None) -> dict:
