@@ -85,7 +85,8 @@ def synthetic_source(procs, domain: int, tmp_path: Path, samples: int = 400, rat
 
 def live_twin_source(procs, domain: int, tmp_path: Path, scenario: str = "sprung_mass_biggs") -> Source:
     """The live twin (vehicle, track-bridge and coordinator nodes) on a scenario; the expected
-    messages are those of the in-process runner's bag of the same scenario (the same bytes)."""
+    messages are those of the in-process runner's bag of the same scenario (the same bytes: the
+    coordinator publishes the wheel-rail forces at every step, as the in-process runner does)."""
     from ttbi_common.scenario import load_scenario_file
     from ttbi_contact.runner import run_simulation
     from ttbi_contact.simulation import build_simulation, resolve_scenario
@@ -100,8 +101,8 @@ def live_twin_source(procs, domain: int, tmp_path: Path, scenario: str = "sprung
     env = ros_env(domain)
     for kind in ("vehicle", "track_bridge"):
         procs.start(kind, node_command(kind, path), env)
-    coordinator = procs.start("coordinator", node_command("coordinator", path, {"output": tmp_path / "twin_out"}),
-                              env)
+    params = {"output": tmp_path / "twin_out", "wheel_forces": "step"}
+    coordinator = procs.start("coordinator", node_command("coordinator", path, params), env)
     return Source(coordinator, expected, timeout=300.0)
 
 
