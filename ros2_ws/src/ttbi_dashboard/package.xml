@@ -7,6 +7,7 @@
   <maintainer email="ttbi-dev@example.com">TTBI developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ttbi_common</exec_depend>
   <exec_depend>ttbi_io</exec_depend>
   <exec_depend>ttbi_contact</exec_depend>
   <exec_depend>ttbi_record</exec_depend>

@@ -24,7 +24,6 @@ import argparse
 import os
 import platform
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -32,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ttbi_common.processes import stop_with_sigint
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
@@ -49,13 +49,7 @@ def _env(domain_id: int) -> dict:
 
 
 def _stop(proc) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    stop_with_sigint(proc, 15.0)
 
 
 def latencies(pub_t, pub_wall, draw_log, column: int = 0) -> tuple[np.ndarray, int]:
