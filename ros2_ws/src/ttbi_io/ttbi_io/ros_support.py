@@ -147,6 +147,11 @@ def spin_node(make_node, args=None, spin=None) -> int:
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except Exception:
+        if rclpy.ok():
+            raise
+        # Ctrl-C or SIGTERM while the node was still making its entities (rclpy refuses them on
+        # a context that is shut down): a clean shutdown as well.
     finally:
         if node is not None:
             node.destroy_node()
