@@ -2,7 +2,7 @@
 
     python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
                                 [--peer-timeout S] [--call-timeout S] [--transport waitset|executor]
-                                [--wheel-forces sample|step]
+                                [--wheel-forces sample|step] [--cpus none|split]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
 could equally run on other hosts of the same DDS domain: scripts/start_node.sh), waits for
@@ -47,6 +47,8 @@ from ttbi_contact.run_output import bag_custom_data
 from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
 
 from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from .cpu_pinning import CPU_PINNINGS, cpu_sets, pin_before_exec
+from .cpu_pinning import describe as describe_cpus
 
 RECORDER_MODULE = "ttbi_record.recorder"
 REPAIR_MODULE = "ttbi_record.repair"
@@ -224,6 +226,9 @@ def _parse_args(argv):
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
                         help="how the lockstep exchange travels: waitset (default; raw bytes over a topic pair per "
                              "node, no executor) or executor (the step services through rclpy's executor)")
+    parser.add_argument("--cpus", choices=CPU_PINNINGS, default="none",
+                        help="none (default): the OS places the three processes; split: pin them to cores "
+                             "(ttbi_twin.cpu_pinning: on two cores coordinator and vehicle on one, track-bridge on the other)")
     parser.add_argument("--wheel-forces", choices=("sample", "step"), default="sample",
                         help="publish the wheel-rail forces at every sensor sample (default) or at every step")
     parser.add_argument("--log-dir", default=None, help="where the nodes' logs go (default: OUTPUT-logs)")
@@ -286,16 +291,20 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
         node_params = {"vehicle": {"transport": args.transport},
                        "track_bridge": {"accel_noise_std_mps2": float(args.accel_noise), "transport": args.transport,
                                         "disp_noise_std_m": float(args.disp_noise), "noise_seed": args.noise_seed}}
+        cores = cpu_sets(args.cpus)
+        if args.cpus != "none":
+            print(f"twin: --cpus {args.cpus}: {describe_cpus(cores)}", file=sys.stderr)
         for kind in ("vehicle", "track_bridge"):
             log = open(logs / f"{kind}.log", "w")
             nodes[kind] = subprocess.Popen(node_command(kind, scenario, node_params[kind]), env=env, stdout=log,
-                                           stderr=subprocess.STDOUT)
+                                           stderr=subprocess.STDOUT, preexec_fn=pin_before_exec(cores[kind]))
         coordinator = subprocess.Popen(
             node_command("coordinator", scenario, {"output": out, "pace": args.pace,
                                                    "peer_timeout_s": args.peer_timeout,
                                                    "call_timeout_s": args.call_timeout,
                                                    "transport": args.transport,
-                                                   "wheel_forces": args.wheel_forces}), env=env)
+                                                   "wheel_forces": args.wheel_forces}), env=env,
+            preexec_fn=pin_before_exec(cores["coordinator"]))
         _wait_for_coordinator(coordinator, tools.get("recorder"), out / "bag", interrupted)
         code = _report_coordinator(coordinator.returncode, out)
     finally:

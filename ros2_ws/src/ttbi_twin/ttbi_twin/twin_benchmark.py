@@ -1,7 +1,7 @@
 """Benchmark of the twin against the in-process runner, interleaved, on the default scenario.
 
     python -m ttbi_twin.twin_benchmark [--rounds 2] [--exchanges N] [--transport waitset|executor]
-                                       [--record] [--domain-id N] [SCENARIO]
+                                       [--record] [--cpus none|split|both] [--domain-id N] [SCENARIO]
 
 Starts the vehicle and track-bridge nodes once (separate processes, as the twin does) and runs
 the coordinator in this process (ttbi_twin.coordinator_node.CoordinatorNode: the same handshake,
@@ -9,11 +9,15 @@ transport, step path, /clock and wheel-force publishing). Then, ``--rounds`` tim
 in process (physics only, ttbi_contact.runner.run_simulation on this process's models), then the
 same scenario through the twin (a new static start on the nodes each round). Prints per round
 and in all: wall time of each, their ratio (twin / in-process), and the lockstep exchange (one
-per step: both tentative steps asked for and answered, the previous commit riding along) p50,
-p99, max and the median of each tenth of all exchanges, which shows whether latency grows over
-a long run. ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its in-process
+per step: both tentative steps asked for and answered) p50, p99, max and the median of each
+tenth of all exchanges, which shows whether latency grows over a long run; and per step, the
+twin's time split into the exchange and the coordinator's own work (its compiled kernels, the
+commit it sends, the run's bookkeeping). ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its in-process
 round, until N exchanges are timed. ``--record`` also runs the recorder on the nodes' topics
-(as scripts/run_twin.sh does). Numbers go into BENCHMARKS.md by hand, with machine and date.
+(as scripts/run_twin.sh does). ``--cpus split`` pins the three processes to cores as the launcher's
+``--cpus split`` does (ttbi_twin.cpu_pinning); ``--cpus both`` alternates unpinned and pinned
+rounds in the one run and reports them apart. Numbers go into BENCHMARKS.md by hand, with
+machine and date.
 """
 
 from __future__ import annotations
@@ -35,6 +39,8 @@ from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_contact.step_paths import STEP_SPLIT
 
 from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from .cpu_pinning import CPU_PINNINGS, cpu_sets, pin_running
+from .cpu_pinning import describe as describe_cpus
 from .twin import RECORDER_MODULE, node_command, stop_process, twin_environment
 
 
@@ -107,6 +113,10 @@ def _report(rounds: list, exchanges_ms: np.ndarray, sim_t: float) -> None:
           f"twin / in-process: median of the rounds' ratios {np.median(twin / local):.2f}, "
           f"of the medians {np.median(twin) / np.median(local):.2f}")
     print(f"lockstep exchange, {exchanges_ms.size} exchanges: {_stats(exchanges_ms)}")
+    steps = sum(r[2] for r in rounds)
+    print(f"  per step: in-process {1e3 * local.sum() / steps:.3f} ms; twin {1e3 * twin.sum() / steps:.3f} ms = "
+          f"exchange {exchanges_ms.mean():.3f} ms (mean) + the coordinator's own work "
+          f"{1e3 * twin.sum() / steps - exchanges_ms.mean():.3f} ms")
     tenths = [float(np.median(chunk)) for chunk in np.array_split(exchanges_ms, 10)]
     print("  median per tenth of all exchanges (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
 
@@ -119,6 +129,9 @@ def main(argv=None) -> int:
                         help="repeat the rounds until this many exchanges are timed (e.g. 100000)")
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT)
     parser.add_argument("--record", action="store_true", help="run the recorder on the topics too")
+    parser.add_argument("--cpus", choices=CPU_PINNINGS + ("both",), default="none",
+                        help="pin the processes to cores (ttbi_twin.cpu_pinning; the in-process rounds run on the "
+                             "coordinator's); both: alternate none and split from round to round, reported apart")
     parser.add_argument("--domain-id", type=int, default=77)
     args = parser.parse_args(argv)
     if args.rounds < 1 or args.exchanges < 0:
@@ -132,6 +145,8 @@ def main(argv=None) -> int:
     print(f"machine: {os.cpu_count()} cores, {cpu_model()}; load average {os.getloadavg()[0]:.1f}; "
           f"{time.strftime('%Y-%m-%d %H:%M')}; transport {args.transport}; scenario {scenario_path.stem}")
     tmp = tempfile.TemporaryDirectory()
+    pinnings = list(CPU_PINNINGS) if args.cpus == "both" else [args.cpus]
+    all_cores = os.sched_getaffinity(0)
     procs = [subprocess.Popen(node_command(kind, scenario_path, {"transport": args.transport}), env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for kind in ("vehicle", "track_bridge")]
@@ -141,15 +156,27 @@ def main(argv=None) -> int:
     import rclpy
     try:
         node = _coordinator(scenario_path, args.transport)
-        rounds, exchanges = [], []
-        while len(rounds) < args.rounds or sum(e.size for e in exchanges) < args.exchanges:
+        pids = {"coordinator": os.getpid(), "vehicle": procs[0].pid, "track_bridge": procs[1].pid}
+        rounds = {p: [] for p in pinnings}
+        exchanges = {p: [] for p in pinnings}
+        k = 0
+        while min(len(r) for r in rounds.values()) < args.rounds or \
+                min(sum(e.size for e in x) for x in exchanges.values()) < args.exchanges:
+            pinning = pinnings[k % len(pinnings)]
+            k += 1
+            cores = cpu_sets(pinning)
+            for kind, pid in pids.items():       # the in-process round runs on the coordinator's core(s)
+                pin_running(pid, cores[kind] if cores[kind] is not None else all_cores)
             local = _in_process_round(scenario)
             wall, times = _twin_round(node)
-            rounds.append((local, wall, times.size))
-            exchanges.append(times)
-            print(f"  ... round {len(rounds)}: in-process {local:.2f} s, twin {wall:.2f} s", flush=True)
+            rounds[pinning].append((local, wall, times.size))
+            exchanges[pinning].append(times)
+            print(f"  ... round {k} (--cpus {pinning}: {describe_cpus(cores)}): in-process {local:.2f} s, "
+                  f"twin {wall:.2f} s", flush=True)
         sim_t = node.sim.stm.t
-        _report(rounds, np.concatenate(exchanges) * 1e3, sim_t)
+        for pinning in pinnings:
+            print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning))}):")
+            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, sim_t)
         node.destroy_node()
     finally:
         if rclpy.ok():

@@ -1,0 +1,61 @@
+"""Which CPU cores the twin's three processes run on (launcher and benchmark option ``--cpus``).
+
+- ``none`` (default): the operating system places them;
+- ``split``: each process pinned (``os.sched_setaffinity``, set in the child before it starts,
+  so every thread it makes, the DDS threads included, inherits it). On two cores the
+  coordinator and the vehicle share one and the track-bridge has the other: the
+  track-bridge's step is the long one and runs while the coordinator prepares the next
+  step or waits, and the vehicle's short step runs while the coordinator waits. On three or
+  more cores each process has one of its own (the first three the launcher may use).
+
+Pinning keeps a process on its core when the machine is busy with other work too, which can
+make it wait longer; BENCHMARKS.md has what it does here.
+"""
+
+from __future__ import annotations
+
+import os
+
+CPU_PINNINGS = ("none", "split")
+PROCESS_KINDS = ("coordinator", "vehicle", "track_bridge")
+
+
+def cpu_sets(pinning: str, available=None) -> dict:
+    """kind -> the set of cores it may run on, or None (no pinning). ``available``: the cores
+    this process may use (default ``os.sched_getaffinity(0)``). A ValueError names a pinning
+    that is not one of CPU_PINNINGS."""
+    if pinning not in CPU_PINNINGS:
+        raise ValueError(f"--cpus: got {pinning!r}; expected one of {', '.join(CPU_PINNINGS)}")
+    cores = sorted(os.sched_getaffinity(0) if available is None else available)
+    if pinning == "none" or len(cores) < 2:
+        return {kind: None for kind in PROCESS_KINDS}
+    if len(cores) == 2:
+        return {"coordinator": {cores[0]}, "vehicle": {cores[0]}, "track_bridge": {cores[1]}}
+    return {kind: {core} for kind, core in zip(PROCESS_KINDS, cores)}
+
+
+def pin_before_exec(cores):
+    """A subprocess.Popen ``preexec_fn`` that pins the child to ``cores`` (None: no pinning)."""
+    if cores is None:
+        return None
+    cores = set(cores)
+    return lambda: os.sched_setaffinity(0, cores)
+
+
+def pin_running(pid: int, cores) -> None:
+    """Pin every thread of running process ``pid`` to ``cores`` (None: every core this process
+    may use), as the benchmark does to switch between pinnings from round to round (Linux:
+    the threads are listed in /proc/PID/task)."""
+    cores = set(os.sched_getaffinity(0) if cores is None else cores)
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            os.sched_setaffinity(int(tid), cores)
+        except ProcessLookupError:          # a thread that ended meanwhile
+            pass
+
+
+def describe(sets: dict) -> str:
+    """'coordinator on core 0, vehicle on core 0, track_bridge on core 1', or 'not pinned'."""
+    if all(cores is None for cores in sets.values()):
+        return "not pinned"
+    return ", ".join(f"{kind} on core {','.join(map(str, sorted(cores)))}" for kind, cores in sets.items())
