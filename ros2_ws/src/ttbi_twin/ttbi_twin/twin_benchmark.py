@@ -164,7 +164,7 @@ def main(argv=None) -> int:
                 min(sum(e.size for e in x) for x in exchanges.values()) < args.exchanges:
             pinning = pinnings[k % len(pinnings)]
             k += 1
-            cores = cpu_sets(pinning)
+            cores = cpu_sets(pinning, all_cores)
             for kind, pid in pids.items():       # the in-process round runs on the coordinator's core(s)
                 pin_running(pid, cores[kind] if cores[kind] is not None else all_cores)
             local = _in_process_round(scenario)
@@ -175,7 +175,7 @@ def main(argv=None) -> int:
                   f"twin {wall:.2f} s", flush=True)
         sim_t = node.sim.stm.t
         for pinning in pinnings:
-            print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning))}):")
+            print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning, all_cores))}):")
             _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, sim_t)
         node.destroy_node()
     finally:
