@@ -120,10 +120,8 @@ class _EchoNode:
     def __init__(self, node):
         self.node = node
         self.after = 0
-        self.steps = []         # the steps of the requests handled, in order
 
     def on_step(self, request, response):
-        self.steps.append(int(request.step))
         response.wheel_disp_m = 2.0 * np.asarray(request.wheel_forces_n)
         response.ok = request.step != 13
         response.error = "" if response.ok else "step 13 refused"
@@ -170,17 +168,6 @@ def test_a_call_and_a_service_through_the_wait_sets(monkeypatch):
         request.step = 13
         with pytest.raises(RuntimeError, match="step 13 refused"):
             link.call(request)
-        # a cast: handled in order before the next call, no reply; a failed one fails the next reply
-        link.cast(request)                  # step 13: refused
-        request.step = 14
-        with pytest.raises(RuntimeError, match="step 13 refused"):
-            link.call(request)
-        request.step = 15
-        link.cast(request)
-        request.step = 16
-        assert link.call(request).ok        # the failure was reported once
-        assert echo.steps == [12, 13, 13, 14, 15, 16]
-        assert echo.after == 4              # after each reply, not after a cast
         # the service, answered from the server's loop (a tool calling the node by hand)
         client = client_node.create_client(Handshake, "/lockstep_test/handshake")
         assert client.wait_for_service(timeout_sec=120.0)

@@ -199,9 +199,9 @@ class SplitCompiledPath(MethodPath):
         result = unpack_as(IterationResult, iterate_exchanged(
             zones, irregularity, interface, (y_pred, forces.copy(), D, q_pred, b_pred, G), self._law, plain_points,
             tuple(controls)))
-        if result.iterations > 0:     # the track-bridge's first: a twin's may go out at once (ros_proxies)
-            self.track.commit(step, dt, dofs, result.interface_loads_N)
+        if result.iterations > 0:
             self.vehicle.commit(step, dt, result.forces_N)
+            self.track.commit(step, dt, dofs, result.interface_loads_N)
         return result, wheel_x
 
 

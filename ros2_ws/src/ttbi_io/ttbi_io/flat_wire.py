@@ -43,7 +43,6 @@ KIND_CALL = 1       # a request, answered with KIND_REPLY and the same request n
 KIND_REPLY = 2
 KIND_PING = 3       # answered with KIND_PONG: both directions of the topic pair are matched
 KIND_PONG = 4
-KIND_CAST = 5       # a request answered with no reply; a failure is reported with the next reply
 
 
 class WireError(ValueError):

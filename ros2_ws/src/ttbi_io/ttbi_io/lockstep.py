@@ -14,12 +14,7 @@ nodes (ROS parameter ``transport`` of all three; docs/twin.md):
 The topics are outside /ttbi, so neither the recorder nor the dashboard takes them. Every frame
 carries a request number; a reply answers the request of that number, anything else is dropped.
 Before the first request the coordinator pings each node until a pong comes back, which proves
-that both directions are matched (a volatile topic loses what is sent before that). A request
-may also go as a cast (KIND_CAST: no reply; the coordinator sends the track-bridge its commit
-that way as soon as the step has converged, so that the node completes the step while the
-coordinator prepares the next one). A cast that fails makes the node's next reply fail with
-the cast's error. Frames on a topic arrive in the order they were sent (reliable, one writer),
-and a node serves them in that order.
+that both directions are matched (a volatile topic loses what is sent before that).
 
 This module has the wire's topics and QoS and the nodes' side (LockstepServer); the coordinator's
 side is ttbi_twin.lockstep_client.
@@ -30,7 +25,7 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import UInt8MultiArray
 
-from .flat_wire import KIND_CALL, KIND_CAST, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
+from .flat_wire import KIND_CALL, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
 from .rclpy_waitset import EntityWaitSet, serve_request, take_raw
 
 TRANSPORT_EXECUTOR = "executor"
@@ -70,7 +65,6 @@ class LockstepServer:
     def __init__(self, node, srv_type, node_key: str, handler):
         self.node = node
         self.handler = handler
-        self.cast_error = ""        # the error of a failed cast, reported with the next reply
         self.request_layout = FlatLayout(srv_type.Request)
         self.response_layout = FlatLayout(srv_type.Response)
         self.subscription = node.create_subscription(UInt8MultiArray, request_topic(node_key), ignore_message,
@@ -96,21 +90,14 @@ class LockstepServer:
             if kind == KIND_PING:
                 self.publisher.publish(frame(number, KIND_PONG))
                 return
-            if kind not in (KIND_CALL, KIND_CAST):
-                raise WireError(f"frame kind {kind}: expected a call ({KIND_CALL}), a cast ({KIND_CAST}) or a "
-                                f"ping ({KIND_PING})")
+            if kind != KIND_CALL:
+                raise WireError(f"frame kind {kind}: expected a call ({KIND_CALL}) or a ping ({KIND_PING})")
             request = self.request_layout.decode(bytearray(data), offset, end)
         except WireError as exc:
             self.node.get_logger().error(f"dropped a lockstep request: {exc}")
             return
         response = self.response_layout.new()
         self.handler(request, response)
-        if kind == KIND_CAST:
-            if not response.ok and not self.cast_error:
-                self.cast_error = response.error
-            return
-        if self.cast_error:
-            response.ok, response.error, self.cast_error = False, self.cast_error, ""
         self.publisher.publish(frame(number, KIND_REPLY, self.response_layout.encode(response)))
         if self.after_reply is not None:
             self.after_reply()

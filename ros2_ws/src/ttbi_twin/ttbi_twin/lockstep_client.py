@@ -8,7 +8,7 @@ import time
 
 from std_msgs.msg import UInt8MultiArray
 
-from ttbi_io.flat_wire import KIND_CALL, KIND_CAST, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
+from ttbi_io.flat_wire import KIND_CALL, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
 from ttbi_io.lockstep import LOCKSTEP_QOS, WAIT_SLICE_S, ignore_message, reply_topic, request_topic
 from ttbi_io.rclpy_waitset import EntityWaitSet, take_raw
 
@@ -92,8 +92,7 @@ class ReplySlot:
 
 class TopicLink:
     """One node's step service, reached over its lockstep topic pair; the interface of
-    ros_proxies.ServiceLink (``new_request``, ``send``, ``call``, ``wait_a_little``, ``cancel``),
-    and ``cast`` (a request with no reply)."""
+    ros_proxies.ServiceLink (``new_request``, ``send``, ``call``, ``wait_a_little``, ``cancel``)."""
 
     def __init__(self, node, hub: ReplyHub, srv_type, node_key: str, service: str, peer: str, call_timeout_s: float):
         self.node = node
@@ -124,11 +123,6 @@ class TopicLink:
 
     def call(self, request):
         return self.send(request).response()
-
-    def cast(self, request) -> None:
-        """Send ``request`` with no reply (ttbi_io.lockstep: a failure comes with the next reply)."""
-        self._number += 1
-        self.publisher.publish(frame(self._number, KIND_CAST, self.request_layout.encode(request)))
 
     def wait_a_little(self) -> None:
         self.hub.pump()

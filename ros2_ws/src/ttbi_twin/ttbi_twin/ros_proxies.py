@@ -15,11 +15,6 @@ Round trips are what sets the twin's speed, so there is one per time step (ttbi_
   n + 1 (``commit_before``), and so does a sensor sample of step n: the node publishes it
   and returns the readings with that answer (``SampleLater``). Only at the end of the run,
   or where no prediction follows (prescribed forces), does a commit go out on its own;
-- over the lockstep topics (a link with ``cast``) the track-bridge's commit goes out as soon
-  as the step has converged, as a request with no reply (``COMMIT_AHEAD``): the node then
-  completes its step, the longer one, while the coordinator prepares the next, and the
-  prediction request of step n + 1 carries only the sample (a failed commit fails that
-  request). The numbers are the same: the node runs the same commit on the same loads;
 - the link is a ``ServiceLink`` (the step services through rclpy's executor, waiting with
   ``spin_once``: docs/design.md, spin_until_future_complete slows down call after call) or a
   ttbi_twin.lockstep_client.TopicLink (the same fields as raw bytes over a topic pair, no executor).
@@ -154,15 +149,12 @@ class _LockstepProxy:
     """What both proxies share: requests, the commit carried by the next step, deferred samples."""
 
     SERVICE = None          # the srv type (VehicleStep or TrackBridgeStep)
-    COMMIT_AHEAD = False    # send the commit when it is known, if the link can cast (module doc)
 
     def __init__(self, link: ServiceLink, exchange: LockstepExchange):
         self.link = link
         self.exchange = exchange
         exchange.proxies.append(self)
-        self.commit_ahead = self.COMMIT_AHEAD and hasattr(link, "cast")
-        # The commit (or, for step 0 or a commit sent ahead, only the sample) still to send:
-        # dict(step, dt, fields, t, sample, sent).
+        # The commit (or, for step 0, only the sample) still to send: dict(step, dt, fields, t, sample).
         self.pending = None
 
     def _request(self, mode, **fields):
@@ -175,11 +167,7 @@ class _LockstepProxy:
     def _queue(self, step: int, dt: float, commit_fields: dict) -> None:
         if self.pending is not None:        # not carried by a prediction (prescribed forces): send it now
             self.exchange.flush()
-        sent = self.commit_ahead and step > 0
-        if sent:
-            self.link.cast(self._request(self.SERVICE.Request.MODE_COMMIT, step=step, dt_s=float(dt),
-                                         publish_sample=False, **commit_fields))
-        self.pending = {"step": step, "dt": dt, "fields": commit_fields, "t": 0.0, "sample": None, "sent": sent}
+        self.pending = {"step": step, "dt": dt, "fields": commit_fields, "t": 0.0, "sample": None}
 
     def _sample_later(self, t_s: float) -> SampleLater:
         if self.pending is None:
@@ -197,7 +185,7 @@ class _LockstepProxy:
         if pending is not None:
             if pending["step"] != step - 1:
                 raise RuntimeError(f"step {step} predicted with step {pending['step']} still to commit")
-            if pending["step"] > 0 and not pending["sent"]:
+            if pending["step"] > 0:
                 request.commit_before = True
                 request.commit_dt_s = float(pending["dt"])
                 for key, value in pending["fields"].items():
@@ -221,13 +209,10 @@ class _LockstepProxy:
         return self.predict_async(step, dt, *forces).result()
 
     def send_commit(self):
-        """The pending commit as a MODE_COMMIT request on its way: (PendingCall, SampleLater or None).
-        A commit sent ahead goes as step 0 (nothing to commit): only its sample, and the answer
-        that reports whether the commit went through."""
+        """The pending commit as a MODE_COMMIT request on its way: (PendingCall, SampleLater or None)."""
         pending, self.pending = self.pending, None
-        step, fields = (0, {}) if pending["sent"] else (pending["step"], pending["fields"])
-        request = self._request(self.SERVICE.Request.MODE_COMMIT, step=step, dt_s=float(pending["dt"]),
-                                t_s=pending["t"], publish_sample=pending["sample"] is not None, **fields)
+        request = self._request(self.SERVICE.Request.MODE_COMMIT, step=pending["step"], dt_s=float(pending["dt"]),
+                                t_s=pending["t"], publish_sample=pending["sample"] is not None, **pending["fields"])
         return self.link.send(request), pending["sample"]
 
 
@@ -287,7 +272,6 @@ class TrackBridgeProxy(_LockstepProxy):
     """The track-bridge node, as a ttbi_contact.stm.TrackBridgeSubsystem (and the recorder's sensors)."""
 
     SERVICE = TrackBridgeStep
-    COMMIT_AHEAD = True     # its step is the longer one: it completes it while the coordinator prepares the next
 
     def __init__(self, local_model, link: ServiceLink, exchange: LockstepExchange):
         super().__init__(link, exchange)
