@@ -11,13 +11,13 @@ same scenario through the twin (a new static start on the nodes each round). Pri
 and in all: wall time of each, their ratio (twin / in-process), and the lockstep exchange (one
 per step: both tentative steps asked for and answered) p50, p99, max and the median of each
 tenth of all exchanges, which shows whether latency grows over a long run; and per step, the
-twin's time split into the exchange and the coordinator's own work (its compiled kernels, the
-commit it sends, the run's bookkeeping). ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its in-process
-round, until N exchanges are timed. ``--record`` also runs the recorder on the nodes' topics
-(as scripts/run_twin.sh does). ``--cpus split`` pins the three processes to cores as the launcher's
-``--cpus split`` does (ttbi_twin.cpu_pinning); ``--cpus both`` alternates unpinned and pinned
-rounds in the one run and reports them apart. Numbers go into BENCHMARKS.md by hand, with
-machine and date.
+twin's time split into the exchange and the coordinator's own work (its compiled kernels and
+the run's bookkeeping). ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its
+in-process round, until N exchanges are timed. ``--record`` also runs the recorder on the
+nodes' topics (as scripts/run_twin.sh does). ``--cpus split`` pins the three processes to cores
+as the launcher's ``--cpus split`` does (ttbi_twin.cpu_pinning); ``--cpus both`` alternates
+unpinned and pinned rounds in the one run and reports them apart. Numbers go into
+BENCHMARKS.md by hand, with machine and date.
 """
 
 from __future__ import annotations
