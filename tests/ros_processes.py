@@ -6,6 +6,7 @@ own, and the project's packages first on PYTHONPATH from the paths this test pro
 (tests/workspace.py).
 """
 
+import os
 import random
 import signal
 import subprocess
@@ -113,6 +114,22 @@ def wait_until(predicate, timeout: float, what: str, poll: float = 0.05):
             return value
         time.sleep(poll)
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+def child_pid(parent: int, module: str) -> int | None:
+    """The PID of the child of ``parent`` running ``python -m module`` (None if there is none yet)."""
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            stat = Path(f"/proc/{entry}/stat").read_text()
+            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == parent and module.encode() in cmdline:
+            return int(entry)
+    return None
 
 
 def bag_metadata_counts(bag: Path) -> dict:

@@ -23,27 +23,11 @@ from ttbi_io import cdr
 from ttbi_io.bag import Rosbag2Writer
 from ttbi_io.bag_reader import open_bag
 
-from ros_processes import DomainIds, bag_metadata_counts, wait_until, ros_env
+from ros_processes import DomainIds, bag_metadata_counts, child_pid, wait_until, ros_env
 
 REPO = Path(__file__).resolve().parents[1]
 _DOMAINS = DomainIds()
 ACCEL = "/ttbi/bridge/accel/midspan"
-
-
-def child_pid(parent: int, module: str) -> int | None:
-    """The PID of the child of ``parent`` running ``python -m module`` (None if there is none yet)."""
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if ppid == parent and module.encode() in cmdline:
-            return int(entry)
-    return None
 
 
 def read_everywhere(bag: Path) -> dict:

@@ -9,6 +9,7 @@ deadlines, so that they hold on a busy machine.
 """
 
 import json
+import os
 import signal
 import sys
 import time
@@ -21,9 +22,10 @@ import yaml
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
+from ttbi_twin.cpu_pinning import cpu_sets
 from ttbi_twin.twin import node_command
 
-from ros_processes import DomainIds, ros_env
+from ros_processes import DomainIds, child_pid, ros_env, wait_until
 
 pytestmark = [pytest.mark.ros]
 
@@ -95,6 +97,31 @@ def test_twin_matches_in_process_runner_for_the_sprung_mass_benchmark(procs, tmp
     assert nodes["coordinator"].wait(timeout=RUN_TIMEOUT_S) == 0, procs.log("coordinator")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["twin"]
+    assert_parity(out, in_process("sprung_mass_biggs"))
+
+
+def _threads(pid: int) -> list:
+    return [int(tid) for tid in os.listdir(f"/proc/{pid}/task")]
+
+
+def test_the_launcher_pins_each_process_with_cpus_split_and_the_numbers_stay_the_same(procs, tmp_path):
+    domain = fresh_domain()
+    out = tmp_path / "out"
+    twin = procs.start("twin", [sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
+                                "--domain-id", str(domain), "--cpus", "split", "--pace", "0.1", "--no-record",
+                                "--peer-timeout", str(UP_TIMEOUT_S)],
+                       ros_env(domain))
+    expected = {kind: cores or os.sched_getaffinity(0) for kind, cores in cpu_sets("split").items()}
+    modules = {"coordinator": "ttbi_twin.coordinator_node", "vehicle": "ttbi_vehicle.vehicle_node",
+               "track_bridge": "ttbi_bridge.track_bridge_node"}
+    for kind, module in modules.items():        # --pace 0.1: the run takes about 9 s, time to look
+        pid = wait_until(lambda: child_pid(twin.pid, module), UP_TIMEOUT_S, f"the {kind} process")
+        # its DDS threads, once rclpy has started them: pinned with the process
+        threads = wait_until(lambda: _threads(pid) if len(_threads(pid)) > 1 else None, UP_TIMEOUT_S,
+                             f"the {kind} process's DDS threads")
+        assert all(os.sched_getaffinity(tid) == expected[kind] for tid in threads), kind
+    assert twin.wait(timeout=RUN_TIMEOUT_S) == 0, procs.log("twin")
+    assert json.loads((out / "summary.json").read_text())["complete"]
     assert_parity(out, in_process("sprung_mass_biggs"))
 
 
