@@ -2,7 +2,6 @@
 through tests/ros_processes.py's process set, and what the source wrote when it was done."""
 
 import http.client
-import re
 import sys
 import time
 import zipfile
@@ -12,20 +11,7 @@ import numpy as np
 
 from ttbi_dashboard import dashboard_command
 
-from ros_processes import ros_env
-
-
-def wait_for_log(procs, name, pattern, timeout_s=300.0) -> re.Match:
-    deadline = time.monotonic() + timeout_s
-    proc = procs.procs[name]
-    while time.monotonic() < deadline:
-        m = re.search(pattern, procs.log(name))
-        if m:
-            return m
-        if proc.poll() is not None:
-            break
-        time.sleep(0.1)
-    raise AssertionError(f"{name}: no {pattern!r} in its log:\n{procs.log(name)}")
+from ros_processes import ros_env, wait_for_log
 
 
 def start_dashboard(procs, domain, name="dashboard", **options):

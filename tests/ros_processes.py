@@ -8,6 +8,7 @@ own, and the project's packages first on PYTHONPATH from the paths this test pro
 
 import os
 import random
+import re
 import signal
 import subprocess
 import time
@@ -114,6 +115,21 @@ def wait_until(predicate, timeout: float, what: str, poll: float = 0.05):
             return value
         time.sleep(poll)
     raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+
+
+def wait_for_log(procs, name, pattern, timeout_s=300.0) -> re.Match:
+    """The first match of regex ``pattern`` in the log of process ``name``; AssertionError with
+    the log when it has not come after ``timeout_s`` s, or at once when the process ended."""
+    deadline = time.monotonic() + timeout_s
+    proc = procs.procs[name]
+    while time.monotonic() < deadline:
+        m = re.search(pattern, procs.log(name))
+        if m:
+            return m
+        if proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    raise AssertionError(f"{name}: no {pattern!r} in its log:\n{procs.log(name)}")
 
 
 def child_pid(parent: int, module: str) -> int | None:

@@ -22,9 +22,9 @@ import pytest
 from ttbi_dashboard import dashboard_command
 from ttbi_io.cdr import decode_imu_z
 
-from dashboard_processes import http_get, published, start_dashboard, start_source, wait_for_log
+from dashboard_processes import http_get, published, start_dashboard, start_source
 from foxglove_frames import read_frame
-from ros_processes import DomainIds, ros_env
+from ros_processes import DomainIds, ros_env, wait_for_log
 
 REPO = Path(__file__).resolve().parents[1]
 _DOMAINS = DomainIds(85, 4)

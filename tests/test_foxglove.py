@@ -11,7 +11,6 @@ deadlines only so that a broken run ends.
 
 import asyncio
 import json
-import re
 import sys
 import time
 
@@ -25,21 +24,9 @@ from ttbi_io.msg_definitions import message_class
 
 from inprocess_bag import short_run
 from foxglove_frames import read_frame
-from ros_processes import DomainIds, ros_env
+from ros_processes import DomainIds, ros_env, wait_for_log
 
 _DOMAINS = DomainIds(230, 2)
-
-
-def _wait_log(procs, name, pattern, timeout_s=300.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        m = re.search(pattern, procs.log(name))
-        if m:
-            return m
-        if procs.procs[name].poll() is not None:
-            break
-        time.sleep(0.1)
-    raise AssertionError(f"{name}: no {pattern!r} in its log:\n{procs.log(name)}")
 
 
 async def _collect(port, want, timeout_s=300.0):
@@ -81,7 +68,7 @@ def test_lichtblick_style_client_gets_every_ttbi_topic_of_a_replayed_inprocess_b
     assert {"/ttbi/bridge/interface_force", "/ttbi/vehicle/car1/body_accel", "/ttbi/contact/wheel_rail_force"} <= want
     domain = _DOMAINS.fresh()
     procs.start("dashboard", dashboard_command(0, foxglove_port=0), ros_env(domain))
-    port = int(_wait_log(procs, "dashboard", r"foxglove: ws://127\.0\.0\.1:(\d+)").group(1))
+    port = int(wait_for_log(procs, "dashboard", r"foxglove: ws://127\.0\.0\.1:(\d+)").group(1))
     procs.start("player", [sys.executable, "-m", "ttbi_record.player", str(run / "bag"), "--loop",
                            "--wait-for-subscribers", "1", "--wait-timeout", "300"], ros_env(domain))
     selected, channels, got = asyncio.run(_collect(port, want))
