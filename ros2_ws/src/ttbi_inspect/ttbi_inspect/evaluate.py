@@ -54,21 +54,25 @@ def metrics(results: list) -> dict:
     def q(a, p):
         return float(np.percentile(a, p)) if a.size else None
     n_fa = sum(r["estimate"]["rssi_present"] for r in f)
+    pos_abs = np.abs(pos)
+    dep_pct = 100 * np.abs(dep) / np.maximum(true_d, 1e-12)
+    len_pct = 100 * np.abs(ln - true_l) / true_l
+    range_width = lr[:, 1] - lr[:, 0]
     return {"defect_cases": len(d), "defect_free_cases": len(f), "failed_cases": sum(1 for r in results if r["error"]),
             "detected": len(hit), "detection_rate": len(hit) / max(len(d), 1),
             "false_alarms": n_fa, "false_alarm_rate": n_fa / max(len(f), 1),
-            "position_error_median_m": q(np.abs(pos), 50), "position_error_p90_m": q(np.abs(pos), 90),
-            "position_within_0p3_m": float(np.mean(np.abs(pos) < 0.3)) if pos.size else None,
+            "position_error_median_m": q(pos_abs, 50), "position_error_p90_m": q(pos_abs, 90),
+            "position_within_0p3_m": float(np.mean(pos_abs < 0.3)) if pos.size else None,
             "position_within_1_sigma": _coverage(pos, pos_sig, 1), "position_within_2_sigma": _coverage(pos, pos_sig, 2),
-            "depth_error_median_pct": q(100 * np.abs(dep) / np.maximum(true_d, 1e-12), 50) if ref else None,
-            "depth_error_p90_pct": q(100 * np.abs(dep) / np.maximum(true_d, 1e-12), 90) if ref else None,
+            "depth_error_median_pct": q(dep_pct, 50) if ref else None,
+            "depth_error_p90_pct": q(dep_pct, 90) if ref else None,
             "depth_within_1_sigma": _coverage(dep, dep_sig, 1), "depth_within_2_sigma": _coverage(dep, dep_sig, 2),
             "depth_in_range": float(np.mean((true_d >= dr[:, 0]) & (true_d <= dr[:, 1]))) if ref else None,
-            "length_error_median_pct": q(100 * np.abs(ln - true_l) / true_l, 50) if ref else None,
-            "length_error_p90_pct": q(100 * np.abs(ln - true_l) / true_l, 90) if ref else None,
+            "length_error_median_pct": q(len_pct, 50) if ref else None,
+            "length_error_p90_pct": q(len_pct, 90) if ref else None,
             "length_in_range": float(np.mean((true_l >= lr[:, 0]) & (true_l <= lr[:, 1]))) if ref else None,
-            "length_range_width_median_m": q(lr[:, 1] - lr[:, 0], 50) if ref else None,
-            "length_identified_rate": float(np.mean(lr[:, 1] - lr[:, 0] <= IDENTIFIED_WIDTH_M)) if ref else None,
+            "length_range_width_median_m": q(range_width, 50) if ref else None,
+            "length_identified_rate": float(np.mean(range_width <= IDENTIFIED_WIDTH_M)) if ref else None,
             "kind_correct_rate": float(np.mean(kind)) if kind else None, "threshold": detect.THRESHOLD}
 
 
