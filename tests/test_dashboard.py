@@ -128,7 +128,9 @@ def wait_text(page, selector, pattern, timeout_ms=60_000):
 def set_slider(page, t_end):
     page.evaluate("""(t) => { const s = document.getElementById('time-slider'); s.value = t;
         s.dispatchEvent(new Event('input')); }""", t_end)
-    page.wait_for_function("(t) => { const v = window.ttbi.viewRange(); return v && Math.abs(v.t1 - t) < 1e-6; }",
+    # the view moved, and the side panels (drawn at most 10 times a second) were drawn for it
+    page.wait_for_function("(t) => { const v = window.ttbi.viewRange(); "
+                           "return v && Math.abs(v.t1 - t) < 1e-6 && window.ttbi.panelsDrawn(); }",
                            arg=t_end, timeout=30_000)
 
 

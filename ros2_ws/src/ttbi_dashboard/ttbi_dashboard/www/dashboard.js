@@ -42,6 +42,9 @@
     const tc = S.hoverT !== null ? S.hoverT : V.follow ? head : t1;
     return { t0, t1, kLo, kHi, tc, live, hoverT: S.hoverT };
   }
+  function panelKey(v) {                              // what the side panels were last drawn for
+    return (v.live ? "live" : v.t0 + ":" + v.t1) + ":" + v.hoverT;
+  }
   function setView(changes) {
     Object.assign(S.view, changes);
     $("pause-btn").textContent = S.view.follow ? "Pause" : "Follow live";
@@ -264,7 +267,7 @@
     es.className = "exceed-summary " + (fails ? "bad" : rawOver ? "warn" : "ok");
     // the side panels and the table at most 10 times a second (the traces with every frame),
     // and at once when the view, the pointer or the analysis changed
-    const now = performance.now(), key = (v.live ? "live" : v.t0 + ":" + v.t1) + ":" + v.hoverT;
+    const now = performance.now(), key = panelKey(v);
     if (now - S.sideDrawn >= 100 || key !== S.sideKey || S.analysisDirty) {
       S.sideDrawn = now; S.sideKey = key;
       P.drawBridge(S, f, v); P.drawForces(S, f, v); P.drawDeflection(S, f, v); P.drawInterface(S, f, v);
@@ -322,6 +325,7 @@
   }
   S.exportPng = () => P.pagePng();
   S.viewRange = () => S.frame && viewRange(S.frame);
+  S.panelsDrawn = () => !!S.frame && S.sideKey === panelKey(viewRange(S.frame));   // for tests: panels show the view
 
   function connect() {
     const ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/ws");
