@@ -12,7 +12,8 @@ and in all: wall time of each, their ratio (twin / in-process), and the lockstep
 per step: both tentative steps asked for and answered) p50, p99, max and the median of each
 tenth of all exchanges, which shows whether latency grows over a long run; and per step, the
 twin's time split into the exchange and the coordinator's own work (its compiled kernels and
-the run's bookkeeping). ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its
+the run's bookkeeping); and the CPU time per step of each process (all its threads, DDS's
+included) and how many cores that keeps busy on average. ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its
 in-process round, until N exchanges are timed. ``--record`` also runs the recorder on the
 nodes' topics (as scripts/run_twin.sh does). ``--cpus split`` pins the three processes to cores
 as the launcher's ``--cpus split`` does (ttbi_twin.cpu_pinning); ``--cpus both`` alternates
@@ -55,8 +56,16 @@ def _in_process_round(scenario: dict) -> float:
     return wall
 
 
-def _twin_round(node) -> tuple:
-    """(wall time s, exchange times s) of one run of the scenario through the nodes."""
+def _process_cpu_s(pid: int) -> float:
+    """CPU time (s, user + system, all threads) a process has used so far (Linux /proc/PID/stat)."""
+    with open(f"/proc/{pid}/stat") as stat:
+        fields = stat.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _twin_round(node, pids: dict) -> tuple:
+    """(wall time s, exchange times s, CPU time s per process) of one run of the scenario through the
+    nodes; ``pids`` names the processes whose CPU time is measured."""
     sim = node.sim
     sim.stm = sim.marching(STEP_SPLIT)
     path = sim.stm.path
@@ -70,15 +79,17 @@ def _twin_round(node) -> tuple:
         return answer
 
     path.predictions = timed
+    cpu0 = {kind: _process_cpu_s(pid) for kind, pid in pids.items()}
     t0 = time.perf_counter()
     result = run_simulation(sim, None, write_bag=False, listeners=[node])
     node.exchange.flush()
     if node.hub is not None:
         node.hub.run_idle()
     wall = time.perf_counter() - t0
+    cpu = {kind: _process_cpu_s(pid) - cpu0[kind] for kind, pid in pids.items()}
     if not result.summary["complete"]:
         raise RuntimeError(f"the twin run did not complete: {result.summary.get('error')}")
-    return wall, np.array(times)
+    return wall, np.array(times), cpu
 
 
 def _coordinator(scenario_path: Path, transport: str):
@@ -102,7 +113,7 @@ def _stats(times_ms: np.ndarray) -> str:
             f"max {times_ms.max():.2f} ms")
 
 
-def _report(rounds: list, exchanges_ms: np.ndarray, sim_t: float) -> None:
+def _report(rounds: list, exchanges_ms: np.ndarray, cpu: list, sim_t: float) -> None:
     local = np.array([r[0] for r in rounds])
     twin = np.array([r[1] for r in rounds])
     for k, (a, b, n) in enumerate(rounds):
@@ -117,6 +128,10 @@ def _report(rounds: list, exchanges_ms: np.ndarray, sim_t: float) -> None:
     print(f"  per step: in-process {1e3 * local.sum() / steps:.3f} ms; twin {1e3 * twin.sum() / steps:.3f} ms = "
           f"exchange {exchanges_ms.mean():.3f} ms (mean) + the coordinator's own work "
           f"{1e3 * twin.sum() / steps - exchanges_ms.mean():.3f} ms")
+    cpu_ms = {kind: 1e3 * sum(c[kind] for c in cpu) / steps for kind in cpu[0]}
+    print(f"  CPU per step (all threads, the twin rounds): {sum(cpu_ms.values()):.3f} ms = "
+          + " + ".join(f"{kind} {ms:.3f}" for kind, ms in cpu_ms.items())
+          + f"; {sum(cpu_ms.values()) / (1e3 * twin.sum() / steps):.2f} cores busy on average")
     tenths = [float(np.median(chunk)) for chunk in np.array_split(exchanges_ms, 10)]
     print("  median per tenth of all exchanges (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
 
@@ -159,6 +174,7 @@ def main(argv=None) -> int:
         pids = {"coordinator": os.getpid(), "vehicle": procs[0].pid, "track_bridge": procs[1].pid}
         rounds = {p: [] for p in pinnings}
         exchanges = {p: [] for p in pinnings}
+        cpu = {p: [] for p in pinnings}
         k = 0
         while min(len(r) for r in rounds.values()) < args.rounds or \
                 min(sum(e.size for e in x) for x in exchanges.values()) < args.exchanges:
@@ -168,15 +184,16 @@ def main(argv=None) -> int:
             for kind, pid in pids.items():       # the in-process round runs on the coordinator's core(s)
                 pin_running(pid, cores[kind] if cores[kind] is not None else all_cores)
             local = _in_process_round(scenario)
-            wall, times = _twin_round(node)
+            wall, times, cpu_s = _twin_round(node, pids)
             rounds[pinning].append((local, wall, times.size))
             exchanges[pinning].append(times)
+            cpu[pinning].append(cpu_s)
             print(f"  ... round {k} (--cpus {pinning}: {describe_cpus(cores)}): in-process {local:.2f} s, "
                   f"twin {wall:.2f} s", flush=True)
         sim_t = node.sim.stm.t
         for pinning in pinnings:
             print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning, all_cores))}):")
-            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, sim_t)
+            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, cpu[pinning], sim_t)
         node.destroy_node()
     finally:
         if rclpy.ok():
