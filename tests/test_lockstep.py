@@ -4,7 +4,8 @@ node, waited for on a wait set of its own instead of rclpy's executor.
 - the rclpy internals it relies on are there (and a missing one is named loudly);
 - the byte layout carries every field of the step services' requests and responses;
 - a round trip through the wait sets in this process: ping, a call, a service answered from the
-  same loop;
+  same loop; a request or a reply lost on the (best-effort) topics is sent again and the node
+  steps once;
 - the twin with ``transport`` waitset gives bit for bit the histories of the twin with the
   executor (the step services), and both those of the in-process runner.
 """
@@ -22,7 +23,7 @@ import yaml
 from ttbi_common.scenario import load_scenario_file
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 from ttbi_io import rclpy_waitset
-from ttbi_io.flat_wire import KIND_CALL, FlatLayout, WireError, frame, unframe
+from ttbi_io.flat_wire import KIND_CALL, KIND_REPLY, FlatLayout, WireError, frame, unframe
 from ttbi_io.lockstep import LockstepServer
 from ttbi_twin.lockstep_client import ReplyHub, TopicLink
 
@@ -120,8 +121,10 @@ class _EchoNode:
     def __init__(self, node):
         self.node = node
         self.after = 0
+        self.steps = []
 
     def on_step(self, request, response):
+        self.steps.append(request.step)
         response.wheel_disp_m = 2.0 * np.asarray(request.wheel_forces_n)
         response.ok = request.step != 13
         response.error = "" if response.ok else "step 13 refused"
@@ -175,6 +178,67 @@ def test_a_call_and_a_service_through_the_wait_sets(monkeypatch):
         rclpy.spin_until_future_complete(client_node, future, timeout_sec=120.0,
                                          executor=rclpy.executors.SingleThreadedExecutor(context=client_context))
         assert future.done() and future.result().accepted and answered == ["by hand"]
+    finally:
+        stop.set()
+        for context in (server_context, client_context):
+            context.try_shutdown()
+
+
+class _LoseFirst:
+    """A publisher's publish that loses the first frame of a kind (as a best-effort topic may)."""
+
+    def __init__(self, publisher, kind):
+        self.publish_for_real = publisher.publish
+        self.kind = kind
+        self.lost = 0
+
+    def __call__(self, data):
+        if not self.lost and unframe(data)[1] == self.kind:
+            self.lost += 1
+            return
+        self.publish_for_real(data)
+
+
+def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(monkeypatch):
+    domain = _DOMAINS.fresh()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    server_context, client_context = rclpy.Context(), rclpy.Context()
+    rclpy.init(context=server_context)
+    rclpy.init(context=client_context)
+    stop = threading.Event()
+    try:
+        server_node = rclpy.create_node("lockstep_loss_server", context=server_context)
+        echo = _EchoNode(server_node)
+        server = LockstepServer(server_node, VehicleStep, "loss_vehicle", echo.on_step)
+        server.after_reply = echo.publish_after_reply
+        client_node = rclpy.create_node("lockstep_loss_client", context=client_context)
+        hub = ReplyHub(client_node)
+        link = TopicLink(client_node, hub, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
+        lose_request = _LoseFirst(link.publisher, KIND_CALL)
+        lose_reply = _LoseFirst(server.publisher, KIND_REPLY)
+        link.publisher.publish = lose_request
+        server.publisher.publish = lose_reply
+        thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
+        thread.start()
+        hub.connect(time.monotonic() + 120.0)
+        request = link.new_request()
+        for step, forces in ((1, [1.0, -2.0]), (2, [0.5, 4.0])):
+            request.step = step
+            request.wheel_forces_n = np.array(forces)
+            response = link.call(request)
+            assert response.ok and np.array_equal(response.wheel_disp_m, 2.0 * np.array(forces)), step
+        # step 1's request was lost and sent again; step 2's reply was lost, the request sent
+        # again and answered with the same reply, without stepping again
+        assert lose_request.lost == 1 and lose_reply.lost == 1
+        assert link.resent >= 2 and server.resent >= 1
+        assert echo.steps == [1, 2] and echo.after == 2
+        # a late copy of an answered request is dropped, not stepped
+        stale = frame(server.last_number - 1, KIND_CALL, link.request_layout.encode(request))
+        lose_request.publish_for_real(stale)
+        request.step = 3
+        assert link.call(request).ok
+        assert echo.steps == [1, 2, 3] and server.dropped == 1
     finally:
         stop.set()
         for context in (server_context, client_context):

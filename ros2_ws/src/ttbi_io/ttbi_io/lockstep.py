@@ -16,6 +16,15 @@ carries a request number; a reply answers the request of that number, anything e
 Before the first request the coordinator pings each node until a pong comes back, which proves
 that both directions are matched (a volatile topic loses what is sent before that).
 
+The topics are best effort: with one frame in flight per node, DDS's reliable delivery had
+nothing to repair, but its acknowledgements kept an event thread busy in every process (about
+0.17 ms of CPU a step over the three, BENCHMARKS.md). Delivery is made sure here instead: the
+coordinator sends a request again when its answer is ``RESEND_AFTER_S`` late
+(ttbi_twin.lockstep_client), and a node answers a request it has answered already with the same
+reply again, without stepping twice, and drops a request older than that (a late copy).
+Request numbers grow over the life of the machine (they start at the monotonic clock's
+nanoseconds), so a new coordinator's requests are never taken for a former one's.
+
 This module has the wire's topics and QoS and the nodes' side (LockstepServer); the coordinator's
 side is ttbi_twin.lockstep_client.
 """
@@ -33,9 +42,10 @@ TRANSPORT_WAITSET = "waitset"
 TRANSPORTS = (TRANSPORT_EXECUTOR, TRANSPORT_WAITSET)
 DEFAULT_TRANSPORT = TRANSPORT_WAITSET
 
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability=ReliabilityPolicy.RELIABLE,
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=64, reliability=ReliabilityPolicy.BEST_EFFORT,
                           durability=DurabilityPolicy.VOLATILE)
 WAIT_SLICE_S = 0.05        # s: longest single wait, so that timeouts and shutdown are seen
+RESEND_AFTER_S = 0.25      # s: a request not answered after this long is sent again (module doc)
 
 
 def request_topic(node_key: str) -> str:
@@ -59,7 +69,8 @@ class LockstepServer:
     ``handler(request, response)`` is the node's step callback (the one its step service
     runs), given FlatMessages instead of rosidl objects. A node with ``publish_after_reply``
     (a callable) gets it called after each reply went out: its sensor messages leave the
-    critical path.
+    critical path. A request of the number last answered gets that reply again; one of a lower
+    number is dropped (module doc); ``resent`` and ``dropped`` count them.
     """
 
     def __init__(self, node, srv_type, node_key: str, handler):
@@ -71,6 +82,10 @@ class LockstepServer:
                                                      LOCKSTEP_QOS, raw=True)
         self.publisher = node.create_publisher(UInt8MultiArray, reply_topic(node_key), LOCKSTEP_QOS)
         self.after_reply = getattr(node, "publish_after_reply", None)
+        self.last_number = -1           # the request last answered, and its reply frame
+        self.last_reply = b""
+        self.resent = 0
+        self.dropped = 0
 
     def spin(self, stop_requested=lambda: False) -> None:
         """Serve until the node's context is shut down (SIGINT, SIGTERM) or ``stop_requested()``."""
@@ -92,13 +107,22 @@ class LockstepServer:
                 return
             if kind != KIND_CALL:
                 raise WireError(f"frame kind {kind}: expected a call ({KIND_CALL}) or a ping ({KIND_PING})")
+            if number <= self.last_number:
+                if number == self.last_number:       # its reply was lost or late: the same again
+                    self.resent += 1
+                    self.publisher.publish(self.last_reply)
+                else:
+                    self.dropped += 1
+                return
             request = self.request_layout.decode(bytearray(data), offset, end)
         except WireError as exc:
             self.node.get_logger().error(f"dropped a lockstep request: {exc}")
             return
         response = self.response_layout.new()
         self.handler(request, response)
-        self.publisher.publish(frame(number, KIND_REPLY, self.response_layout.encode(response)))
+        reply = frame(number, KIND_REPLY, self.response_layout.encode(response))
+        self.last_number, self.last_reply = number, reply
+        self.publisher.publish(reply)
         if self.after_reply is not None:
             self.after_reply()
 

@@ -1,6 +1,7 @@
 """The coordinator's side of the lockstep transport (ttbi_io.lockstep: the wire, the topics and
 the nodes' side): one wait set over the reply topics of both links, and a link per node with the
-interface of ros_proxies.ServiceLink."""
+interface of ros_proxies.ServiceLink. A request not answered after RESEND_AFTER_S is sent again
+(the topics are best effort; ttbi_io.lockstep)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import time
 from std_msgs.msg import UInt8MultiArray
 
 from ttbi_io.flat_wire import KIND_CALL, KIND_PING, KIND_PONG, KIND_REPLY, FlatLayout, WireError, frame, unframe
-from ttbi_io.lockstep import LOCKSTEP_QOS, WAIT_SLICE_S, ignore_message, reply_topic, request_topic
+from ttbi_io.lockstep import LOCKSTEP_QOS, RESEND_AFTER_S, WAIT_SLICE_S, ignore_message, reply_topic, request_topic
 from ttbi_io.rclpy_waitset import EntityWaitSet, take_raw
 
 from .ros_proxies import PendingCall
@@ -28,17 +29,17 @@ class ReplyHub:
         self.links.append(link)
         self._wait_set = EntityWaitSet(self.node.context, [link.subscription for link in self.links])
 
-    def pump(self, timeout_s: float = WAIT_SLICE_S) -> None:
+    def pump(self, timeout_s: float = WAIT_SLICE_S) -> bool:
         """Hand every reply there is to its link; if there is none, do the idle work, and then
-        wait up to ``timeout_s`` for replies."""
+        wait up to ``timeout_s`` for replies. False when none came."""
         if self._take_all(self.links):
-            return
+            return True
         if self.idle:
             self.run_idle()
             if self._take_all(self.links):
-                return
+                return True
         ready, _ = self._wait_set.wait(timeout_s)
-        self._take_all([link for link in self.links if link.subscription in ready])
+        return self._take_all([link for link in self.links if link.subscription in ready])
 
     def run_idle(self) -> None:
         """Do the idle work queued so far (the coordinator's sample publications)."""
@@ -75,11 +76,13 @@ class ReplySlot:
     """A request on its way over a TopicLink, with the interface of an rclpy Future that
     ros_proxies.PendingCall uses (``done``, ``result``)."""
 
-    __slots__ = ("link", "number", "data")
+    __slots__ = ("link", "number", "frame", "sent", "data")
 
-    def __init__(self, link: "TopicLink", number: int):
+    def __init__(self, link: "TopicLink", number: int, request_frame: bytes):
         self.link = link
         self.number = number
+        self.frame = request_frame
+        self.sent = time.monotonic()        # s, when the frame last went out
         self.data = None
 
     def done(self) -> bool:
@@ -107,8 +110,9 @@ class TopicLink:
         self.subscription = node.create_subscription(UInt8MultiArray, reply_topic(node_key), ignore_message, LOCKSTEP_QOS,
                                                      raw=True)
         self.connected = False
-        self._number = 0
+        self._number = time.monotonic_ns()    # request numbers grow across coordinators (ttbi_io.lockstep)
         self._waiting = {}          # request number -> ReplySlot
+        self.resent = 0             # requests sent again
         hub.add(self)
 
     def new_request(self):
@@ -116,16 +120,30 @@ class TopicLink:
 
     def send(self, request):
         self._number += 1
-        slot = ReplySlot(self, self._number)
+        slot = ReplySlot(self, self._number, frame(self._number, KIND_CALL, self.request_layout.encode(request)))
         self._waiting[slot.number] = slot
-        self.publisher.publish(frame(slot.number, KIND_CALL, self.request_layout.encode(request)))
+        self.publisher.publish(slot.frame)
         return PendingCall(self, slot, request)
 
     def call(self, request):
         return self.send(request).response()
 
     def wait_a_little(self) -> None:
-        self.hub.pump()
+        if not self.hub.pump():
+            self.resend_overdue()
+
+    def resend_overdue(self) -> None:
+        """Send again every request that has waited RESEND_AFTER_S since it last went out."""
+        now = time.monotonic()
+        for slot in self._waiting.values():
+            if now - slot.sent > RESEND_AFTER_S:
+                if not self.resent:
+                    self.node.get_logger().info(
+                        f"the {self.peer} node had not answered a request after {RESEND_AFTER_S:g} s: sent it "
+                        "again (the lockstep topics are best effort; later resends are counted, not logged)")
+                self.resent += 1
+                slot.sent = now
+                self.publisher.publish(slot.frame)
 
     def cancel(self, slot: ReplySlot) -> None:
         self._waiting.pop(slot.number, None)
