@@ -59,24 +59,19 @@ class EntityWaitSet:
         self.context = context
         self.subscriptions = list(subscriptions)
         self.services = list(services)
-        self._sub_by_pointer = {}
-        self._srv_by_pointer = {}
+        self._sub_by_pointer = {sub.handle.pointer: sub for sub in self.subscriptions}
+        self._srv_by_pointer = {srv.handle.pointer: srv for srv in self.services}
         self._wait_set = _rclpy.WaitSet(len(self.subscriptions), 0, 0, 0, len(self.services), 0, context.handle)
 
     def wait(self, timeout_s: float) -> tuple:
         ws = self._wait_set
         ws.clear_entities()
-        subs = {}
         for sub in self.subscriptions:
-            handle = sub.handle
-            ws.add_subscription(handle)
-            subs[handle.pointer] = sub
-        srvs = {}
+            ws.add_subscription(sub.handle)
         for srv in self.services:
-            handle = srv.handle
-            ws.add_service(handle)
-            srvs[handle.pointer] = srv
+            ws.add_service(srv.handle)
         ws.wait(int(timeout_s * 1e9))
+        subs, srvs = self._sub_by_pointer, self._srv_by_pointer
         ready_subs = [subs[p] for p in ws.get_ready_entities("subscription") if p in subs] if subs else []
         ready_srvs = [srvs[p] for p in ws.get_ready_entities("service") if p in srvs] if srvs else []
         return ready_subs, ready_srvs
