@@ -22,7 +22,7 @@ import yaml
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner import run_simulation
 from ttbi_contact.simulation import build_simulation, resolve_scenario
-from ttbi_twin.cpu_pinning import cpu_sets
+from ttbi_twin.cpu_pinning import DEFAULT_PINNING, cpu_sets
 from ttbi_twin.twin import node_command
 
 from ros_processes import DomainIds, child_pid, ros_env, wait_until
@@ -104,11 +104,12 @@ def _threads(pid: int) -> list:
     return [int(tid) for tid in os.listdir(f"/proc/{pid}/task")]
 
 
-def test_the_launcher_pins_each_process_with_cpus_split_and_the_numbers_stay_the_same(procs, tmp_path):
+def test_the_launcher_pins_each_process_by_default_and_the_numbers_stay_the_same(procs, tmp_path):
     domain = fresh_domain()
     out = tmp_path / "out"
+    assert DEFAULT_PINNING == "split"
     twin = procs.start("twin", [sys.executable, "-m", "ttbi_twin.twin", "sprung_mass_biggs", "--output", str(out),
-                                "--domain-id", str(domain), "--cpus", "split", "--pace", "0.1", "--no-record",
+                                "--domain-id", str(domain), "--pace", "0.1", "--no-record",
                                 "--peer-timeout", str(UP_TIMEOUT_S)],
                        ros_env(domain))
     expected = {kind: cores or os.sched_getaffinity(0) for kind, cores in cpu_sets("split").items()}

@@ -2,7 +2,7 @@
 
     python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
                                 [--peer-timeout S] [--call-timeout S] [--transport waitset|executor]
-                                [--wheel-forces sample|step] [--cpus none|split]
+                                [--wheel-forces sample|step] [--cpus split|none]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
 could equally run on other hosts of the same DDS domain: scripts/start_node.sh), waits for
@@ -47,7 +47,7 @@ from ttbi_contact.run_output import bag_custom_data
 from ttbi_contact.simulation import bundled_scenarios, build_simulation, resolve_scenario
 
 from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
-from .cpu_pinning import CPU_PINNINGS, cpu_sets, pin_before_exec
+from .cpu_pinning import CPU_PINNINGS, DEFAULT_PINNING, cpu_sets, pin_before_exec
 from .cpu_pinning import describe as describe_cpus
 
 RECORDER_MODULE = "ttbi_record.recorder"
@@ -226,9 +226,9 @@ def _parse_args(argv):
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
                         help="how the lockstep exchange travels: waitset (default; raw bytes over a topic pair per "
                              "node, no executor) or executor (the step services through rclpy's executor)")
-    parser.add_argument("--cpus", choices=CPU_PINNINGS, default="none",
-                        help="none (default): the OS places the three processes; split: pin them to cores "
-                             "(ttbi_twin.cpu_pinning: on two cores coordinator and vehicle on one, track-bridge on the other)")
+    parser.add_argument("--cpus", choices=CPU_PINNINGS, default=DEFAULT_PINNING,
+                        help="split (default): pin the three processes to cores (ttbi_twin.cpu_pinning: on two cores "
+                             "coordinator and vehicle on one, track-bridge on the other); none: the OS places them")
     parser.add_argument("--wheel-forces", choices=("sample", "step"), default="sample",
                         help="publish the wheel-rail forces at every sensor sample (default) or at every step")
     parser.add_argument("--log-dir", default=None, help="where the nodes' logs go (default: OUTPUT-logs)")

@@ -1,7 +1,7 @@
 """Benchmark of the twin against the in-process runner, interleaved, on the default scenario.
 
     python -m ttbi_twin.twin_benchmark [--rounds 2] [--exchanges N] [--transport waitset|executor]
-                                       [--record] [--cpus none|split|both] [--domain-id N] [SCENARIO]
+                                       [--record] [--cpus split|none|both] [--domain-id N] [SCENARIO]
 
 Starts the vehicle and track-bridge nodes once (separate processes, as the twin does) and runs
 the coordinator in this process (ttbi_twin.coordinator_node.CoordinatorNode: the same handshake,
@@ -15,9 +15,9 @@ twin's time split into the exchange and the coordinator's own work (its compiled
 the run's bookkeeping); and the CPU time per step of each process (all its threads, DDS's
 included) and how many cores that keeps busy on average. ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its
 in-process round, until N exchanges are timed. ``--record`` also runs the recorder on the
-nodes' topics (as scripts/run_twin.sh does). ``--cpus split`` pins the three processes to cores
-as the launcher's ``--cpus split`` does (ttbi_twin.cpu_pinning); ``--cpus both`` alternates
-unpinned and pinned rounds in the one run and reports them apart. Numbers go into
+nodes' topics (as scripts/run_twin.sh does). The three processes are pinned to cores as the
+launcher pins them (``--cpus split``, the default; ttbi_twin.cpu_pinning) or not (``none``);
+``--cpus both`` alternates unpinned and pinned rounds in the one run and reports them apart. Numbers go into
 BENCHMARKS.md by hand, with machine and date.
 """
 
@@ -40,7 +40,7 @@ from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_contact.step_paths import STEP_SPLIT
 
 from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
-from .cpu_pinning import CPU_PINNINGS, cpu_sets, pin_running
+from .cpu_pinning import CPU_PINNINGS, DEFAULT_PINNING, cpu_sets, pin_running
 from .cpu_pinning import describe as describe_cpus
 from .twin import RECORDER_MODULE, node_command, stop_process, twin_environment
 
@@ -144,9 +144,10 @@ def main(argv=None) -> int:
                         help="repeat the rounds until this many exchanges are timed (e.g. 100000)")
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT)
     parser.add_argument("--record", action="store_true", help="run the recorder on the topics too")
-    parser.add_argument("--cpus", choices=CPU_PINNINGS + ("both",), default="none",
-                        help="pin the processes to cores (ttbi_twin.cpu_pinning; the in-process rounds run on the "
-                             "coordinator's); both: alternate none and split from round to round, reported apart")
+    parser.add_argument("--cpus", choices=CPU_PINNINGS + ("both",), default=DEFAULT_PINNING,
+                        help="pin the processes to cores as the launcher does (default split; ttbi_twin.cpu_pinning; "
+                             "the in-process rounds run on the coordinator's); both: alternate none and split from "
+                             "round to round, reported apart")
     parser.add_argument("--domain-id", type=int, default=77)
     args = parser.parse_args(argv)
     if args.rounds < 1 or args.exchanges < 0:
