@@ -1,17 +1,18 @@
 """Which CPU cores the twin's three processes run on (launcher and benchmark option ``--cpus``).
 
-- ``split`` (default): each process pinned (``os.sched_setaffinity``, set in the child before it starts,
-  so every thread it makes, the DDS threads included, inherits it). On two cores the
+- ``split`` (default): each process pinned (``os.sched_setaffinity``, set in the child before
+  it starts, so every thread it makes, the DDS threads included, inherits it). On two cores the
   coordinator and the vehicle share one and the track-bridge has the other: the
   track-bridge's step is the long one and runs while the coordinator prepares the next
   step or waits, and the vehicle's short step runs while the coordinator waits. On three or
   more cores each process has one of its own (the first three the launcher may use);
 - ``none``: the operating system places them.
 
-On this 2-core VM the twin took 14 % less wall time split on a quiet machine and 21 % less with a
-busy loop of another program on one core (BENCHMARKS.md): unpinned, the process that a message
-wakes is often put on the core of the one that sent it, and the track-bridge's step, the long
-one, then shares a core. With one core there is nothing to split and nothing is pinned.
+On this 2-core VM the twin took 14 % less wall time pinned than unpinned on a quiet machine,
+and 21 % less with a busy loop of another program on one core (BENCHMARKS.md): unpinned, the
+process that a message wakes is often put on the core of the one that sent it, and the
+track-bridge's step, the long one, then shares a core. With one core there is nothing to
+split and nothing is pinned.
 """
 
 from __future__ import annotations

@@ -13,12 +13,12 @@ per step: both tentative steps asked for and answered) p50, p99, max and the med
 tenth of all exchanges, which shows whether latency grows over a long run; and per step, the
 twin's time split into the exchange and the coordinator's own work (its compiled kernels and
 the run's bookkeeping); and the CPU time per step of each process (all its threads, DDS's
-included) and how many cores that keeps busy on average. ``--exchanges N`` (e.g. 100000) repeats the twin rounds, each with its
-in-process round, until N exchanges are timed. ``--record`` also runs the recorder on the
-nodes' topics (as scripts/run_twin.sh does). The three processes are pinned to cores as the
-launcher pins them (``--cpus split``, the default; ttbi_twin.cpu_pinning) or not (``none``);
-``--cpus both`` alternates unpinned and pinned rounds in the one run and reports them apart. Numbers go into
-BENCHMARKS.md by hand, with machine and date.
+included) and how many cores that keeps busy on average. ``--exchanges N`` (e.g. 100000)
+repeats the twin rounds, each with its in-process round, until N exchanges are timed.
+``--record`` also runs the recorder on the nodes' topics (as scripts/run_twin.sh does). The
+three processes are pinned to cores as the launcher pins them (``--cpus split``, the default;
+ttbi_twin.cpu_pinning) or not (``none``); ``--cpus both`` alternates unpinned and pinned rounds
+in the one run and reports them apart. Numbers go into BENCHMARKS.md by hand, with machine and date.
 """
 
 from __future__ import annotations
