@@ -239,6 +239,14 @@ def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(monkeypatch):
         request.step = 3
         assert link.call(request).ok
         assert echo.steps == [1, 2, 3] and server.dropped == 1
+        # a new coordinator (a new link, numbering afresh) is answered, not taken for a late copy
+        client_node_2 = rclpy.create_node("lockstep_loss_client_2", context=client_context)
+        hub_2 = ReplyHub(client_node_2)
+        link_2 = TopicLink(client_node_2, hub_2, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
+        hub_2.connect(time.monotonic() + 120.0)
+        request.step = 4
+        assert link_2.call(request).ok
+        assert echo.steps == [1, 2, 3, 4] and server.dropped == 1
     finally:
         stop.set()
         for context in (server_context, client_context):
