@@ -133,55 +133,62 @@ class _EchoNode:
         self.after += 1
 
 
-def test_a_call_and_a_service_through_the_wait_sets(monkeypatch):
-    domain = _DOMAINS.fresh()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+@pytest.fixture
+def contexts(monkeypatch):
+    """A server's and a client's rclpy context in this process, on a domain of their own, and the
+    Event that ends a LockstepServer's loop; set and shut down after the test."""
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(_DOMAINS.fresh()))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     server_context, client_context = rclpy.Context(), rclpy.Context()
-    rclpy.init(context=server_context)
-    rclpy.init(context=client_context)
     stop = threading.Event()
     try:
-        server_node = rclpy.create_node("lockstep_test_server", context=server_context)
-        echo = _EchoNode(server_node)
-        answered = []
-
-        def handshake(request, response):
-            answered.append(request.coordinator)
-            response.accepted = True
-            return response
-
-        server_node.create_service(Handshake, "/lockstep_test/handshake", handshake)
-        server = LockstepServer(server_node, VehicleStep, "test_vehicle", echo.on_step)
-        server.after_reply = echo.publish_after_reply
-        thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
-        thread.start()
-
-        client_node = rclpy.create_node("lockstep_test_client", context=client_context)
-        hub = ReplyHub(client_node)
-        link = TopicLink(client_node, hub, VehicleStep, "test_vehicle", "/test_vehicle/step", "vehicle", 60.0)
-        hub.connect(time.monotonic() + 120.0)
-        assert link.connected
-        request = link.new_request()
-        request.step = 12
-        request.wheel_forces_n = np.array([1.0, -2.5, 3.25])
-        response = link.call(request)
-        assert response.ok and np.array_equal(response.wheel_disp_m, [2.0, -5.0, 6.5])
-        assert echo.after == 1
-        request.step = 13
-        with pytest.raises(RuntimeError, match="step 13 refused"):
-            link.call(request)
-        # the service, answered from the server's loop (a tool calling the node by hand)
-        client = client_node.create_client(Handshake, "/lockstep_test/handshake")
-        assert client.wait_for_service(timeout_sec=120.0)
-        future = client.call_async(Handshake.Request(coordinator="by hand"))
-        rclpy.spin_until_future_complete(client_node, future, timeout_sec=120.0,
-                                         executor=rclpy.executors.SingleThreadedExecutor(context=client_context))
-        assert future.done() and future.result().accepted and answered == ["by hand"]
+        rclpy.init(context=server_context)
+        rclpy.init(context=client_context)
+        yield server_context, client_context, stop
     finally:
         stop.set()
         for context in (server_context, client_context):
             context.try_shutdown()
+
+
+def test_a_call_and_a_service_through_the_wait_sets(contexts):
+    server_context, client_context, stop = contexts
+    server_node = rclpy.create_node("lockstep_test_server", context=server_context)
+    echo = _EchoNode(server_node)
+    answered = []
+
+    def handshake(request, response):
+        answered.append(request.coordinator)
+        response.accepted = True
+        return response
+
+    server_node.create_service(Handshake, "/lockstep_test/handshake", handshake)
+    server = LockstepServer(server_node, VehicleStep, "test_vehicle", echo.on_step)
+    server.after_reply = echo.publish_after_reply
+    thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
+    thread.start()
+
+    client_node = rclpy.create_node("lockstep_test_client", context=client_context)
+    hub = ReplyHub(client_node)
+    link = TopicLink(client_node, hub, VehicleStep, "test_vehicle", "/test_vehicle/step", "vehicle", 60.0)
+    hub.connect(time.monotonic() + 120.0)
+    assert link.connected
+    request = link.new_request()
+    request.step = 12
+    request.wheel_forces_n = np.array([1.0, -2.5, 3.25])
+    response = link.call(request)
+    assert response.ok and np.array_equal(response.wheel_disp_m, [2.0, -5.0, 6.5])
+    assert echo.after == 1
+    request.step = 13
+    with pytest.raises(RuntimeError, match="step 13 refused"):
+        link.call(request)
+    # the service, answered from the server's loop (a tool calling the node by hand)
+    client = client_node.create_client(Handshake, "/lockstep_test/handshake")
+    assert client.wait_for_service(timeout_sec=120.0)
+    future = client.call_async(Handshake.Request(coordinator="by hand"))
+    rclpy.spin_until_future_complete(client_node, future, timeout_sec=120.0,
+                                     executor=rclpy.executors.SingleThreadedExecutor(context=client_context))
+    assert future.done() and future.result().accepted and answered == ["by hand"]
 
 
 class _LoseFirst:
@@ -199,58 +206,47 @@ class _LoseFirst:
         self.publish_for_real(data)
 
 
-def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(monkeypatch):
-    domain = _DOMAINS.fresh()
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    server_context, client_context = rclpy.Context(), rclpy.Context()
-    rclpy.init(context=server_context)
-    rclpy.init(context=client_context)
-    stop = threading.Event()
-    try:
-        server_node = rclpy.create_node("lockstep_loss_server", context=server_context)
-        echo = _EchoNode(server_node)
-        server = LockstepServer(server_node, VehicleStep, "loss_vehicle", echo.on_step)
-        server.after_reply = echo.publish_after_reply
-        client_node = rclpy.create_node("lockstep_loss_client", context=client_context)
-        hub = ReplyHub(client_node)
-        link = TopicLink(client_node, hub, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
-        lose_request = _LoseFirst(link.publisher, KIND_CALL)
-        lose_reply = _LoseFirst(server.publisher, KIND_REPLY)
-        link.publisher.publish = lose_request
-        server.publisher.publish = lose_reply
-        thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
-        thread.start()
-        hub.connect(time.monotonic() + 120.0)
-        request = link.new_request()
-        for step, forces in ((1, [1.0, -2.0]), (2, [0.5, 4.0])):
-            request.step = step
-            request.wheel_forces_n = np.array(forces)
-            response = link.call(request)
-            assert response.ok and np.array_equal(response.wheel_disp_m, 2.0 * np.array(forces)), step
-        # step 1's request was lost and sent again; step 2's reply was lost, the request sent
-        # again and answered with the same reply, without stepping again
-        assert lose_request.lost == 1 and lose_reply.lost == 1
-        assert link.resent >= 2 and server.resent >= 1
-        assert echo.steps == [1, 2] and echo.after == 2
-        # a late copy of an answered request is dropped, not stepped
-        stale = frame(server.last_number - 1, KIND_CALL, link.request_layout.encode(request))
-        lose_request.publish_for_real(stale)
-        request.step = 3
-        assert link.call(request).ok
-        assert echo.steps == [1, 2, 3] and server.dropped == 1
-        # a new coordinator (a new link, numbering afresh) is answered, not taken for a late copy
-        client_node_2 = rclpy.create_node("lockstep_loss_client_2", context=client_context)
-        hub_2 = ReplyHub(client_node_2)
-        link_2 = TopicLink(client_node_2, hub_2, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
-        hub_2.connect(time.monotonic() + 120.0)
-        request.step = 4
-        assert link_2.call(request).ok
-        assert echo.steps == [1, 2, 3, 4] and server.dropped == 1
-    finally:
-        stop.set()
-        for context in (server_context, client_context):
-            context.try_shutdown()
+def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(contexts):
+    server_context, client_context, stop = contexts
+    server_node = rclpy.create_node("lockstep_loss_server", context=server_context)
+    echo = _EchoNode(server_node)
+    server = LockstepServer(server_node, VehicleStep, "loss_vehicle", echo.on_step)
+    server.after_reply = echo.publish_after_reply
+    client_node = rclpy.create_node("lockstep_loss_client", context=client_context)
+    hub = ReplyHub(client_node)
+    link = TopicLink(client_node, hub, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
+    lose_request = _LoseFirst(link.publisher, KIND_CALL)
+    lose_reply = _LoseFirst(server.publisher, KIND_REPLY)
+    link.publisher.publish = lose_request
+    server.publisher.publish = lose_reply
+    thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
+    thread.start()
+    hub.connect(time.monotonic() + 120.0)
+    request = link.new_request()
+    for step, forces in ((1, [1.0, -2.0]), (2, [0.5, 4.0])):
+        request.step = step
+        request.wheel_forces_n = np.array(forces)
+        response = link.call(request)
+        assert response.ok and np.array_equal(response.wheel_disp_m, 2.0 * np.array(forces)), step
+    # step 1's request was lost and sent again; step 2's reply was lost, the request sent
+    # again and answered with the same reply, without stepping again
+    assert lose_request.lost == 1 and lose_reply.lost == 1
+    assert link.resent >= 2 and server.resent >= 1
+    assert echo.steps == [1, 2] and echo.after == 2
+    # a late copy of an answered request is dropped, not stepped
+    stale = frame(server.last_number - 1, KIND_CALL, link.request_layout.encode(request))
+    lose_request.publish_for_real(stale)
+    request.step = 3
+    assert link.call(request).ok
+    assert echo.steps == [1, 2, 3] and server.dropped == 1
+    # a new coordinator (a new link, numbering afresh) is answered, not taken for a late copy
+    client_node_2 = rclpy.create_node("lockstep_loss_client_2", context=client_context)
+    hub_2 = ReplyHub(client_node_2)
+    link_2 = TopicLink(client_node_2, hub_2, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
+    hub_2.connect(time.monotonic() + 120.0)
+    request.step = 4
+    assert link_2.call(request).ok
+    assert echo.steps == [1, 2, 3, 4] and server.dropped == 1
 
 
 # --- the twin: waitset against executor ----------------------------------------------------------------
