@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from ttbi_twin.cpu_pinning import cpu_sets, describe, pin_before_exec, pin_running
+from ttbi_twin.cpu_pinning import cpu_sets, describe, pin_before_exec, pin_running, shortest_step_ms
 
 
 def test_none_leaves_every_process_to_the_operating_system():
@@ -31,6 +31,26 @@ def test_split_on_one_core_pins_nothing():
 def test_an_unknown_pinning_is_refused_naming_the_choices():
     with pytest.raises(ValueError, match=r"--cpus: got 'all'; expected one of none, split"):
         cpu_sets("all", {0, 1})
+
+
+CPU_MS = {"coordinator": 1.3, "vehicle": 0.65, "track_bridge": 1.15}     # ms of CPU a step
+
+
+def test_the_floor_of_a_pinned_step_is_the_busiest_core():
+    ms, bound_by = shortest_step_ms(CPU_MS, cpu_sets("split", {0, 1}), {0, 1})
+    assert ms == pytest.approx(1.95, abs=1e-12)         # core 0: 1.3 + 0.65; core 1: 1.15
+    assert bound_by == "core 0: coordinator + vehicle"
+    ms, bound_by = shortest_step_ms(CPU_MS, cpu_sets("split", {0, 1, 2}), {0, 1, 2})
+    assert (ms, bound_by) == (pytest.approx(1.3, abs=1e-12), "core 0: coordinator")
+
+
+def test_the_floor_of_a_free_step_is_the_cpu_spread_over_every_core():
+    ms, bound_by = shortest_step_ms(CPU_MS, cpu_sets("none", {0, 1}), {0, 1})
+    assert (ms, bound_by) == (pytest.approx(1.55, abs=1e-12), "the CPU spread over 2 cores")
+    # pinned so evenly that no core holds more than the even spread: the spread is the floor
+    even = {"coordinator": 1.0, "vehicle": 1.0, "track_bridge": 2.0}
+    ms, bound_by = shortest_step_ms(even, cpu_sets("split", {0, 1}), {0, 1})
+    assert (ms, bound_by) == (pytest.approx(2.0, abs=1e-12), "the CPU spread over 2 cores")
 
 
 def _first_core():

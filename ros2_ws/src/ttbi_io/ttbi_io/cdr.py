@@ -262,6 +262,21 @@ def encode_interface_force(sec: int, nanosec: int, frame_id: str, total_force_n:
     return head + _pack_u32(n_frc) + frc
 
 
+_WHEEL_PACKERS: dict[tuple[int, int], Any] = {}
+
+
+def _wheel_packer(n_positions: int, n_forces: int):
+    """The pack of one WheelRailForce after its wheel id (which ends on a multiple of 8) for
+    ``n_positions`` and ``n_forces`` contact values: position_m, force_n, contact_points,
+    padding, the positions' count and values, the forces' count (padded to 8 before values)
+    and values, in_contact: the bytes the general loop of encode_wheel_rail_forces writes."""
+    forces = f"I4x{n_forces}d" if n_forces else "I"
+    pack = struct.Struct(f"<ddB3xI{n_positions}d{forces}?").pack
+    if n_positions <= 8 and n_forces <= 8:
+        _WHEEL_PACKERS[(n_positions, n_forces)] = pack
+    return pack
+
+
 def encode_wheel_rail_forces(
     sec: int,
     nanosec: int,
@@ -302,6 +317,14 @@ def encode_wheel_rail_forces(
         s = cache.get((wid, off))
         if s is None:
             s = _string_then_f8(wid, off)
+        if type(cpos) is list and type(cfrc) is list:
+            # the twin's case (sample_messages.wheel_force_message): the wheel in one pack
+            n1, n2 = len(cpos), len(cfrc)
+            pack = _WHEEL_PACKERS.get((n1, n2)) or _wheel_packer(n1, n2)
+            append(s)
+            append(pack(x, f, cp, n1, *cpos, n2, *cfrc, touch))
+            off = 1 if n2 else 5
+            continue
         # inlined fast path of _f8_bytes for 1-D float64 arrays (the usual case)
         if type(cpos) is ndarray and cpos.dtype is f8 and len(cpos.shape) == 1:
             n1, b1 = len(cpos), cpos.tobytes()

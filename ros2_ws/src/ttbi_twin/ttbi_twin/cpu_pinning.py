@@ -58,6 +58,30 @@ def pin_running(pid: int, cores) -> None:
             pass
 
 
+def shortest_step_ms(cpu_ms: dict, sets: dict, available) -> tuple:
+    """The least wall time a step can take on the cores ``available`` if each process needs
+    ``cpu_ms[kind]`` ms of CPU a step (all its threads) and runs where ``sets[kind]`` puts it
+    (cpu_sets; None: anywhere): ``(ms, what bounds it)``. Pinned, the busiest core bounds it
+    (a process pinned to several cores is spread evenly over them); with any process free to
+    move, the CPU spread evenly over every core. The benchmark prints it next to the measured
+    step: where they are close, the cores, not the waiting, set the twin's speed."""
+    cores = sorted(available)
+    total = sum(cpu_ms.values())
+    spread = total / len(cores)
+    if any(sets[kind] is None for kind in cpu_ms):
+        return spread, f"the CPU spread over {len(cores)} cores"
+    load = {core: 0.0 for core in cores}
+    on = {core: [] for core in cores}
+    for kind, ms in cpu_ms.items():
+        for core in sets[kind]:
+            load[core] += ms / len(sets[kind])
+            on[core].append(kind)
+    busiest = max(cores, key=lambda core: load[core])
+    if load[busiest] <= spread:
+        return spread, f"the CPU spread over {len(cores)} cores"
+    return load[busiest], f"core {busiest}: {' + '.join(on[busiest])}"
+
+
 def describe(sets: dict) -> str:
     """'coordinator on core 0, vehicle on core 0, track_bridge on core 1', or 'not pinned'."""
     if all(cores is None for cores in sets.values()):

@@ -40,7 +40,7 @@ from ttbi_contact.simulation import build_simulation, resolve_scenario
 from ttbi_contact.step_paths import STEP_SPLIT
 
 from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
-from .cpu_pinning import CPU_PINNINGS, DEFAULT_PINNING, cpu_sets, pin_running
+from .cpu_pinning import CPU_PINNINGS, DEFAULT_PINNING, cpu_sets, pin_running, shortest_step_ms
 from .cpu_pinning import describe as describe_cpus
 from .twin import RECORDER_MODULE, node_command, stop_process, twin_environment
 
@@ -113,7 +113,7 @@ def _stats(times_ms: np.ndarray) -> str:
             f"max {times_ms.max():.2f} ms")
 
 
-def _report(rounds: list, exchanges_ms: np.ndarray, cpu: list, sim_t: float) -> None:
+def _report(rounds: list, exchanges_ms: np.ndarray, cpu: list, sim_t: float, sets: dict, available) -> None:
     local = np.array([r[0] for r in rounds])
     twin = np.array([r[1] for r in rounds])
     for k, (a, b, n) in enumerate(rounds):
@@ -132,6 +132,9 @@ def _report(rounds: list, exchanges_ms: np.ndarray, cpu: list, sim_t: float) -> 
     print(f"  CPU per step (all threads, the twin rounds): {sum(cpu_ms.values()):.3f} ms = "
           + " + ".join(f"{kind} {ms:.3f}" for kind, ms in cpu_ms.items())
           + f"; {sum(cpu_ms.values()) / (1e3 * twin.sum() / steps):.2f} cores busy on average")
+    floor_ms, bound_by = shortest_step_ms(cpu_ms, sets, available)
+    print(f"  the cores' floor at that CPU: a step takes at least {floor_ms:.3f} ms ({bound_by}), "
+          f"{floor_ms / (1e3 * local.sum() / steps):.2f}x the in-process step")
     tenths = [float(np.median(chunk)) for chunk in np.array_split(exchanges_ms, 10)]
     print("  median per tenth of all exchanges (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
 
@@ -194,7 +197,8 @@ def main(argv=None) -> int:
         sim_t = node.sim.stm.t
         for pinning in pinnings:
             print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning, all_cores))}):")
-            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, cpu[pinning], sim_t)
+            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, cpu[pinning], sim_t,
+                    cpu_sets(pinning, all_cores), all_cores)
         node.destroy_node()
     finally:
         if rclpy.ok():
