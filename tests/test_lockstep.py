@@ -19,12 +19,13 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
+from std_msgs.msg import UInt8MultiArray
 
 from ttbi_common.scenario import load_scenario_file
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 from ttbi_io import rclpy_waitset
 from ttbi_io.flat_wire import KIND_CALL, KIND_REPLY, FlatLayout, WireError, frame, unframe
-from ttbi_io.lockstep import LockstepServer
+from ttbi_io.lockstep import LOCKSTEP_QOS, LockstepServer, ignore_message
 from ttbi_twin.lockstep_client import ReplyHub, TopicLink
 
 from ros_processes import DomainIds
@@ -189,6 +190,33 @@ def test_a_call_and_a_service_through_the_wait_sets(contexts):
     rclpy.spin_until_future_complete(client_node, future, timeout_sec=120.0,
                                      executor=rclpy.executors.SingleThreadedExecutor(context=client_context))
     assert future.done() and future.result().accepted and answered == ["by hand"]
+
+
+def test_frames_left_after_a_take_keep_the_wait_set_ready(contexts):
+    """What the loops rely on when they take one frame a wait (the nodes) or leave a link that
+    expects nothing alone until the wait (the coordinator): a wait set stays ready while a
+    frame is queued, without a new one arriving."""
+    server_context, client_context, _ = contexts
+    sender = rclpy.create_node("lockstep_level_sender", context=client_context)
+    receiver = rclpy.create_node("lockstep_level_receiver", context=server_context)
+    publisher = sender.create_publisher(UInt8MultiArray, "/lockstep_level", LOCKSTEP_QOS)
+    subscription = receiver.create_subscription(UInt8MultiArray, "/lockstep_level", ignore_message,
+                                                LOCKSTEP_QOS, raw=True)
+    wait_set = rclpy_waitset.EntityWaitSet(server_context, [subscription])
+    deadline = time.monotonic() + 120.0
+    while (publisher.get_subscription_count() == 0 or subscription.get_publisher_count() == 0) \
+            and time.monotonic() < deadline:
+        wait_set.wait(0.05)
+    ready = []
+    while not ready and time.monotonic() < deadline:    # best effort: a frame sent before the match is lost
+        publisher.publish(frame(1, KIND_CALL))
+        ready, _ = wait_set.wait(5.0)
+    assert ready == [subscription]
+    # nothing taken and nothing new: ready again at once, as often as asked
+    assert wait_set.wait(60.0)[0] == [subscription] and wait_set.wait(60.0)[0] == [subscription]
+    while (data := rclpy_waitset.take_raw(subscription)) is not None:
+        assert unframe(data)[0] == 1
+    assert wait_set.wait(0.2)[0] == []
 
 
 class _LoseFirst:

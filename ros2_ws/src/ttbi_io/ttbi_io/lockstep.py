@@ -95,9 +95,10 @@ class LockstepServer:
             ready_subs, ready_services = wait_set.wait(WAIT_SLICE_S * 2)
             for service in ready_services:
                 serve_request(service)
-            if ready_subs:
-                while (data := take_raw(self.subscription)) is not None:
-                    self.answer(data)
+            # One frame a wait: a frame left behind keeps the wait set ready (tests/test_lockstep.py),
+            # and a take that finds nothing costs as much as one that finds a frame.
+            if ready_subs and (data := take_raw(self.subscription)) is not None:
+                self.answer(data)
 
     def answer(self, data: bytes) -> None:
         try:

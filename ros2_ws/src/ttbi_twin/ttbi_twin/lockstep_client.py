@@ -31,26 +31,36 @@ class ReplyHub:
 
     def pump(self, timeout_s: float = WAIT_SLICE_S) -> bool:
         """Hand every reply there is to its link; if there is none, do the idle work, and then
-        wait up to ``timeout_s`` for replies. False when none came."""
-        if self._take_all(self.links):
+        wait up to ``timeout_s`` for replies. False when none came.
+
+        Before the wait only the links that expect a frame are looked at, each until its frame
+        came (a take that finds nothing costs as much as one that finds a frame); after it,
+        every link that the wait found ready is emptied, so that a late copy of an answer
+        cannot keep the wait set ready."""
+        if self._take_expected():
             return True
         if self.idle:
             self.run_idle()
-            if self._take_all(self.links):
+            if self._take_expected():
                 return True
         ready, _ = self._wait_set.wait(timeout_s)
-        return self._take_all([link for link in self.links if link.subscription in ready])
+        took = False
+        for link in self.links:
+            if link.subscription in ready:
+                while (data := take_raw(link.subscription)) is not None:
+                    link.on_frame(data)
+                    took = True
+        return took
 
     def run_idle(self) -> None:
         """Do the idle work queued so far (the coordinator's sample publications)."""
         while self.idle:
             self.idle.pop(0)()
 
-    @staticmethod
-    def _take_all(links) -> bool:
+    def _take_expected(self) -> bool:
         took = False
-        for link in links:
-            while (data := take_raw(link.subscription)) is not None:
+        for link in self.links:
+            while link.expecting() and (data := take_raw(link.subscription)) is not None:
                 link.on_frame(data)
                 took = True
         return took
@@ -144,6 +154,10 @@ class TopicLink:
                 self.resent += 1
                 slot.sent = now
                 self.publisher.publish(slot.frame)
+
+    def expecting(self) -> bool:
+        """A frame is due: an answer to a request on its way, or the pong before the first."""
+        return bool(self._waiting) or not self.connected
 
     def cancel(self, slot: ReplySlot) -> None:
         self._waiting.pop(slot.number, None)
