@@ -22,7 +22,9 @@ if [ "$has_path" -eq 0 ]; then
     set -- tests "$@"
 fi
 rc=0
-python -m pytest -q -n 2 --dist loadfile "$@" || rc=$?
+# --durations: the slowest tests are listed at the end, to keep the run short (tests/conftest.py
+# starts the files with a slow test first).
+python -m pytest -q -n 2 --dist loadfile --durations=25 "$@" || rc=$?
 if [ "$rc" -eq 5 ]; then
     echo "test.sh: pytest collected no tests: counted as a failure" >&2
     exit 1

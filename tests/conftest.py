@@ -44,7 +44,8 @@ BROWSER_FIXTURES = {"browser", "page"}
 
 def pytest_collection_modifyitems(config, items):
     """Hold the test tiers (pytest.ini) to what the tests do: a test that drives the browser is
-    marked browser, and no test is in the physics tier and in the ros or browser tier at once."""
+    marked browser, and no test is in the physics tier and in the ros or browser tier at once;
+    then put the files with a slow test first."""
     wrong = []
     for item in items:
         marks = {m.name for m in item.iter_markers()}
@@ -54,3 +55,7 @@ def pytest_collection_modifyitems(config, items):
             wrong.append(f"{item.nodeid}: marked physics and {' and '.join(sorted(marks & {'ros', 'browser'}))}")
     if wrong:
         raise pytest.UsageError("test tiers (pytest.ini markers):\n" + "\n".join(wrong))
+    # The files with a slow test first (each file's tests in their order): scripts/test.sh hands
+    # whole files to two workers, and a long file taken last would leave one worker idle.
+    slow_files = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow_files)
