@@ -28,7 +28,7 @@ from ttbi_io.flat_wire import KIND_CALL, KIND_REPLY, FlatLayout, WireError, fram
 from ttbi_io.lockstep import LOCKSTEP_QOS, LockstepServer, ignore_message
 from ttbi_twin.lockstep_client import ReplyHub, TopicLink
 
-from ros_processes import DomainIds
+from ros_processes import DomainIds, wait_until
 from test_twin import RUN_TIMEOUT_S, in_process, scenario_path, start_twin
 
 pytestmark = [pytest.mark.ros]
@@ -203,10 +203,9 @@ def test_frames_left_after_a_take_keep_the_wait_set_ready(contexts):
     subscription = receiver.create_subscription(UInt8MultiArray, "/lockstep_level", ignore_message,
                                                 LOCKSTEP_QOS, raw=True)
     wait_set = rclpy_waitset.EntityWaitSet(server_context, [subscription])
+    wait_until(lambda: publisher.get_subscription_count() and subscription.get_publisher_count(), 120.0,
+               "the publisher and the subscription of /lockstep_level to match")
     deadline = time.monotonic() + 120.0
-    while (publisher.get_subscription_count() == 0 or subscription.get_publisher_count() == 0) \
-            and time.monotonic() < deadline:
-        wait_set.wait(0.05)
     ready = []
     while not ready and time.monotonic() < deadline:    # best effort: a frame sent before the match is lost
         publisher.publish(frame(1, KIND_CALL))
