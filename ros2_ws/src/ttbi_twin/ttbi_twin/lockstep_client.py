@@ -37,30 +37,26 @@ class ReplyHub:
         came (a take that finds nothing costs as much as one that finds a frame); after it,
         every link that the wait found ready is emptied, so that a late copy of an answer
         cannot keep the wait set ready."""
-        if self._take_expected():
+        if self._take(self.links, expected_only=True):
             return True
         if self.idle:
             self.run_idle()
-            if self._take_expected():
+            if self._take(self.links, expected_only=True):
                 return True
         ready, _ = self._wait_set.wait(timeout_s)
-        took = False
-        for link in self.links:
-            if link.subscription in ready:
-                while (data := take_raw(link.subscription)) is not None:
-                    link.on_frame(data)
-                    took = True
-        return took
+        return self._take([link for link in self.links if link.subscription in ready], expected_only=False)
 
     def run_idle(self) -> None:
         """Do the idle work queued so far (the coordinator's sample publications)."""
         while self.idle:
             self.idle.pop(0)()
 
-    def _take_expected(self) -> bool:
+    @staticmethod
+    def _take(links, expected_only: bool) -> bool:
+        """Hand each link its frames until none is left (``expected_only``: or it expects none)."""
         took = False
-        for link in self.links:
-            while link.expecting() and (data := take_raw(link.subscription)) is not None:
+        for link in links:
+            while (not expected_only or link.expecting()) and (data := take_raw(link.subscription)) is not None:
                 link.on_frame(data)
                 took = True
         return took

@@ -125,16 +125,17 @@ def _report(rounds: list, exchanges_ms: np.ndarray, cpu: list, sim_t: float, set
           f"of the medians {np.median(twin) / np.median(local):.2f}")
     print(f"lockstep exchange, {exchanges_ms.size} exchanges: {_stats(exchanges_ms)}")
     steps = sum(r[2] for r in rounds)
-    print(f"  per step: in-process {1e3 * local.sum() / steps:.3f} ms; twin {1e3 * twin.sum() / steps:.3f} ms = "
+    local_step_ms, twin_step_ms = 1e3 * local.sum() / steps, 1e3 * twin.sum() / steps
+    print(f"  per step: in-process {local_step_ms:.3f} ms; twin {twin_step_ms:.3f} ms = "
           f"exchange {exchanges_ms.mean():.3f} ms (mean) + the coordinator's own work "
-          f"{1e3 * twin.sum() / steps - exchanges_ms.mean():.3f} ms")
+          f"{twin_step_ms - exchanges_ms.mean():.3f} ms")
     cpu_ms = {kind: 1e3 * sum(c[kind] for c in cpu) / steps for kind in cpu[0]}
     print(f"  CPU per step (all threads, the twin rounds): {sum(cpu_ms.values()):.3f} ms = "
           + " + ".join(f"{kind} {ms:.3f}" for kind, ms in cpu_ms.items())
-          + f"; {sum(cpu_ms.values()) / (1e3 * twin.sum() / steps):.2f} cores busy on average")
+          + f"; {sum(cpu_ms.values()) / twin_step_ms:.2f} cores busy on average")
     floor_ms, bound_by = shortest_step_ms(cpu_ms, sets, available)
     print(f"  the cores' floor at that CPU: a step takes at least {floor_ms:.3f} ms ({bound_by}), "
-          f"{floor_ms / (1e3 * local.sum() / steps):.2f}x the in-process step")
+          f"{floor_ms / local_step_ms:.2f}x the in-process step")
     tenths = [float(np.median(chunk)) for chunk in np.array_split(exchanges_ms, 10)]
     print("  median per tenth of all exchanges (ms): " + ", ".join(f"{v:.3f}" for v in tenths))
 
@@ -196,9 +197,9 @@ def main(argv=None) -> int:
                   f"twin {wall:.2f} s", flush=True)
         sim_t = node.sim.stm.t
         for pinning in pinnings:
-            print(f"--cpus {pinning} ({describe_cpus(cpu_sets(pinning, all_cores))}):")
-            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, cpu[pinning], sim_t,
-                    cpu_sets(pinning, all_cores), all_cores)
+            sets = cpu_sets(pinning, all_cores)
+            print(f"--cpus {pinning} ({describe_cpus(sets)}):")
+            _report(rounds[pinning], np.concatenate(exchanges[pinning]) * 1e3, cpu[pinning], sim_t, sets, all_cores)
         node.destroy_node()
     finally:
         if rclpy.ok():
