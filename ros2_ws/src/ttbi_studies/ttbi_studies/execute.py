@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .sampled import sampled_histories
 from .spec import Case, Sweep
 from .store import RECORD_VERSION, ResultStore, atomic_write_bytes
 
@@ -54,7 +55,8 @@ def _worker_address() -> str | None:
 def run_case(scenario: dict, case_dir: str | None = None, outputs: tuple = ()) -> dict:
     """Run one case in this process; return a result dict (never raises for a failing case).
 
-    ``outputs`` may hold "histories" (return the time histories as numpy arrays) and "bag"
+    ``outputs`` may hold "histories" (return the time histories as numpy arrays) or "sampled" (only
+    their sample-rate part and the train's load per coarse step: ttbi_studies.sampled), and "bag"
     (write summary.json and the rosbag2/MCAP bag into ``case_dir``, emptied first).
     Result keys: status ("done" | "failed"), summary (dict or None), error, error_kind,
     traceback, histories (dict or None), worker, host, pid, started_utc, finished_utc,
@@ -89,6 +91,8 @@ def run_case(scenario: dict, case_dir: str | None = None, outputs: tuple = ()) -
             res["error_kind"] = "case"
         if "histories" in outputs:
             res["histories"] = {k: np.asarray(v) for k, v in result.histories.items()}
+        elif "sampled" in outputs:
+            res["histories"] = sampled_histories(result.histories, sim.solver.coarse_step_s)
     except Exception as exc:                    # the case fails alone; the sweep goes on
         res["error"] = f"{type(exc).__name__}: {exc}"
         res["error_kind"] = "case"

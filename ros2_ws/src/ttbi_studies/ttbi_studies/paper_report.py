@@ -106,12 +106,9 @@ def band_lines(results: dict) -> list:
                            ("100 km/h, +0.8 mm", "fig14_bulge_bands")):
             for st, b in (r.get(key) or {}).items():
                 rows.append(_band_row(f"{label}, at {st.replace('span_', '').replace('_', '/')}", b))
-        for label, e in sorted((r.get("modes180") or {}).items(), key=lambda kv: str(kv[1]["position_m"])):
-            where = "smooth" if e["position_m"] is None else f"RSSI at {e['position_m'] * 8 / ps.SPAN_M:g}/8"
-            for st in ("span_2_8", "span_4_8", "span_6_8"):
-                if st in e["bands"]:
-                    rows.append(_band_row(f"180 km/h, {where}, at {st.replace('span_', '').replace('_', '/')}",
-                                          e["bands"][st]))
+        for st, b in (r.get("fig09_part_bands") or {}).items():
+            rows.append(_band_row(f"140 km/h, the RSSI's part (RSSI minus smooth), at "
+                                  f"{st.replace('span_', '').replace('_', '/')}", b))
         if rows:
             L += [f"**{fam} bridge**", "", "| run, station | raw | EN 1990 | quasi-static | mode 1 | mode 2 | higher |",
                   "|---|---|---|---|---|---|---|"] + rows + [""]

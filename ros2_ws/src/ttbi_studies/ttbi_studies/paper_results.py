@@ -116,20 +116,38 @@ def cancellation_speeds(f1_hz: float, spacing_m: float, v_range=(40.0, 200.0)) -
 # histories and bands
 # ---------------------------------------------------------------------------------------------
 
-def history_runs(sweep) -> dict:
-    """label -> histories of the finished cases of a sweep kept with ``outputs: histories``."""
+HISTORY_NAMES = {"sample_t_s": "t_s", "bridge_acc_mps2": "acc_mps2", "bridge_disp_m": "disp_m",
+                 "interface_force_N": "interface_force_N", "body_acc_mps2": "body_acc_mps2", "step_t_s": "step_t_s",
+                 "wheel_force_N": "wheel_force_N", "train_load_N": "train_load_N"}
+"""histories.npz key -> the run dict's key (the full histories have them all; ``outputs: sampled``
+the sample-rate ones and the train's load: ttbi_studies.sampled)."""
+
+
+def case_histories(sweep):
+    """(case, record, run) of every finished case of a sweep with histories (full or sampled); ``run``
+    holds the arrays (HISTORY_NAMES), the train's load per coarse step (``train_load_N``,
+    ``train_load_step_s``: computed from the wheel forces for full histories), the station names,
+    the summary and the case's parameters."""
+    from .sampled import train_load_N
     root = Path(sweep.output_dir)
-    runs = {}
     for case, rec in load_study(sweep):
         if not ok(rec) or "histories" not in rec.get("files", {}):
             continue
         h = np.load(root / rec["files"]["histories"])
-        label = case.label or f"{case.parameters}"
-        runs[label] = {"t_s": h["sample_t_s"], "acc_mps2": h["bridge_acc_mps2"], "disp_m": h["bridge_disp_m"],
-                       "step_t_s": h["step_t_s"], "wheel_force_N": h["wheel_force_N"], "body_acc_mps2": h["body_acc_mps2"],
-                       "stations": list(rec["summary"]["max_bridge_acc_mps2"]), "summary": rec["summary"],
-                       "parameters": case.parameters}
-    return runs
+        run = {name: h[key] for key, name in HISTORY_NAMES.items() if key in h.files}
+        if "train_load_step_s" in h.files:
+            run["train_load_step_s"] = float(h["train_load_step_s"])
+        elif "wheel_force_N" in run:
+            step = float(case.scenario.get("solver", {}).get("coarse_step_s", 5e-4))
+            run["train_load_N"], run["train_load_step_s"] = train_load_N(h, step), step
+        run.update(stations=list(rec["summary"]["max_bridge_acc_mps2"]), summary=rec["summary"],
+                   parameters=case.parameters)
+        yield case, rec, run
+
+
+def history_runs(sweep) -> dict:
+    """label -> histories of the finished cases of a sweep kept with ``outputs: histories`` (or sampled)."""
+    return {(case.label or f"{case.parameters}"): run for case, _, run in case_histories(sweep)}
 
 
 def run_bands(run: dict, frequencies_hz, stations=BAND_STATIONS) -> dict:
@@ -170,31 +188,6 @@ def fig09_results(sweep, res: dict) -> dict | None:
         res[f"fig09_{label}_bands"] = run_bands(r, freqs)
     for q in ("disp_m", "vel_mps", "acc_mps2"):
         res[f"fig09_mid_{q}_ratio"] = res[f"fig09_rssi_quarter_mid_{q}"] / res[f"fig09_smooth_mid_{q}"]
-    return runs
-
-
-def modes180_results(sweep, res: dict) -> dict | None:
-    """Band peaks at 180 km/h for each RSSI location and the smooth rail: res['modes180'] =
-    {label: {"position_m", "bands": {station: ...}}}, and which RSSI location adds most to mode 2."""
-    runs = history_runs(sweep)
-    if not runs:
-        return None
-    freqs, _ = loaded_frequencies(next(iter(runs.values()))["summary"])
-    out = {}
-    for label, r in runs.items():
-        pos = r["parameters"].get(f"{ps.RSSI}.position_m")
-        out[label] = {"position_m": pos, "bands": run_bands(r, freqs, stations=r["stations"]),
-                      "max_acc_mps2": max_acc(r["summary"])}
-    res["modes180"] = out
-    smooth = out.get("smooth")
-    if smooth:
-        def mode2_gain(entry):
-            return max(b["peak_mps2"]["mode_2"] for b in entry["bands"].values()) - \
-                max(b["peak_mps2"]["mode_2"] for b in smooth["bands"].values())
-        gains = {e["position_m"]: mode2_gain(e) for k, e in out.items() if k != "smooth"}
-        if gains:
-            res["modes180_mode2_gain_by_place_mps2"] = {f"{p:g}": g for p, g in gains.items()}
-            res["modes180_mode2_gain_best_place_m"] = float(max(gains, key=gains.get))
     return runs
 
 
@@ -292,9 +285,6 @@ def fig12_results(g: dict, res: dict) -> None:
         res[f"fig12_{name}_largest_place_m"] = float(max(by_place, key=by_place.get))
     s = g["summary"] or {}
     res["fig12_track_weight_on_bridge_N"] = s.get("track_weight_on_bridge_N")
-    pos = s.get("max_local_interface_force_train_x_m")
-    if pos is not None:
-        res["fig12_local_force_position_m"] = pos
 
 
 # ---------------------------------------------------------------------------------------------
@@ -391,7 +381,6 @@ def family_results(family, sweeps: dict) -> tuple[dict, dict]:
         res["cancellation_speeds_2_5m_kmh"] = cancellation_speeds(res["frequencies_Hz"][0], 2.5)
     fig11_results(g, res)
     fig12_results(g, res)
-    data["modes180"] = modes180_results(sweeps["modes180"], res)
     d13 = size_data(sweeps["fig13"], f"{ps.RSSI}.length_m")
     d14 = size_data(sweeps["fig14"], f"{ps.RSSI}.amplitude_m")
     d13["smooth"] = d14["smooth"]

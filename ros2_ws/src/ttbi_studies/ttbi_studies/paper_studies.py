@@ -5,10 +5,21 @@ R = 0.45 m, RSSI 60 mm x 1.5 mm cavity unless said:
 
 - ``fig09``: 140 km/h, RSSI at the quarter point (x = 4 m) and the smooth rail; histories kept
   (Figures 9 and 10, the band split);
-- ``grid``: speed x RSSI centre at the nine 1/8 points 0, 2, ..., 16 m (Figures 11 and 12);
+- ``grid``: speed x RSSI centre at the nine 1/8 points 0, 2, ..., 16 m (Figures 11 and 12); sampled
+  histories kept (ttbi_studies.sampled: the deck records and the train's load, for F11c);
 - ``grid_smooth``: the same speeds on the smooth rail (the reference for the RSSI effect);
-- ``modes180``: 180 km/h, RSSI at 2/8, 4/8, 6/8 and the smooth rail; histories kept (band split
-  at the speed where the paper sees mode 2);
+- ``mode2``: the model's own mode-2 speed v = 2.5 m x f2 (loaded f2; ttbi_studies.paper_bridges),
+  RSSI at the seven interior 1/8 points and the smooth rail; sampled histories kept (the band split
+  of the RSSI's part where the paper sees mode 2: F11a/b, F10);
+- ``mode2_paper_f2``: the same on the bridge with its loaded f2 moved to the paper's 20 Hz (f1 kept),
+  at its own 2.5 m x f2 speed (180 km/h);
+- ``speed_length``: RSSI at L/4, lengths 0.3 and 1 m (longer than l* = pi sqrt(2 A R) = 115 mm, the
+  shortest 1.5 mm cavity the wheel follows) at the grid's speeds; sampled histories kept (with the
+  grid's 60 mm at L/4: how the RSSI's effect goes with speed for a bridged and a followed defect, F11c);
+- ``f12_ablation``: smooth rail and RSSI at the bridge start (over the end connection) and at
+  midspan, at one speed, on the family's model, with the ballast shear across the bridge ends
+  switched the other way, and on a deck that does not bend (I = 300 m^4): where the largest
+  ballast-deck connection force sits and why (F12);
 - ``fig13``: RSSI length 40 mm .. 1 m (dense near the force maximum), 0.5 mm deep cavity, at
   midspan, 100 km/h;
 - ``fig14``: RSSI amplitude -0.8 .. +0.8 mm in 0.1 mm steps (0 included: an RSSI of height 0 is a
@@ -27,7 +38,7 @@ Contact variants (``VARIANTS``): (a) multi-point nonlinear Hertz with separation
 input profile, single-point contact; (d) (a)'s contact force low-pass filtered at 500 Hz and 1 kHz,
 read from (a)'s own runs (the filter changes only what is reported).
 
-Budget (``scripts/reproduce_paper.sh``, 2 workers, under 15 minutes): both families' grids at
+Budget (``scripts/reproduce_paper.sh``, 2 workers, under 10 minutes on the 2-core AMD EPYC VM): both families' grids at
 20 km/h steps (9 speeds x 9 places, 81 + 9 cases each); Figure 13 with 14 / 9 lengths; Figure 14
 at 0.2 mm steps; the ablation's amplitude sweep at 0.4 mm steps. ``paper_grid=True``
 (``--paper-grid``) runs the light family's grid at the paper's 10 km/h steps instead (its 153
@@ -85,18 +96,29 @@ AMPLITUDES_FULL_M = {"start": -0.0008, "stop": 0.0008, "step": 0.0002}
 PAPER_GRID_SPEEDS_KMH = {"start": 40, "stop": 200, "step": 10}
 """The paper's grid speeds: with the nine 1/8 points, its 153 cases (``paper_grid=True``, light family)."""
 AMPLITUDES_ABLATION_M = {"start": -0.0008, "stop": 0.0008, "step": 0.0004}
-MODES180_PLACES_M = [4.0, 8.0, 12.0]
+MODE2_PLACES_M = EIGHTHS_M[1:-1]
+"""The interior 1/8 points (2 .. 14 m): the mode-2 studies' RSSI places."""
+SPEED_LENGTHS_M = [0.3, 1.0]
+"""RSSI lengths of ``speed_length`` (besides the grid's 60 mm), both longer than l* = 115 mm."""
+F11C_PLACE_M = 4.0
+F12_SPEED_KMH = 120.0
+F12_PLACES_M = [0.0, MIDSPAN_M]
+STIFF_DECK_SECOND_MOMENT_M4 = 300.0
+"""A deck that does not bend: E I = 9e12 N m^2, 1 um under 100 kN (tests/test_interface_forces.py)."""
 
 SPEEDS_QUICK = [100, 180]
 EIGHTHS_QUICK_M = [4.0, 8.0]
 LENGTHS_QUICK_M = [0.06, 0.45]
 AMPLITUDES_QUICK_M = [-0.0008, 0.0, 0.0008]
-MODES180_QUICK_M = [4.0]
+MODE2_QUICK_M = [4.0, 8.0]
+SPEED_LENGTHS_QUICK_M = [0.3]
+F12_PLACES_QUICK_M = [0.0]
 
 QUICK_SET = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.exit_length_m": 30.0}
 """Short model of ``--quick``: one car; 30 m of track before and after the bridge is enough for it."""
 
-STUDY_NAMES = ("fig09", "grid", "grid_smooth", "modes180", "fig13", "fig14")
+STUDY_NAMES = ("fig09", "grid", "grid_smooth", "mode2", "mode2_paper_f2", "speed_length", "f12_ablation", "fig13",
+               "fig14")
 
 
 def _fig09(base, extra, outputs="histories"):
@@ -120,6 +142,78 @@ def grid_speeds(family: Family, quick: bool = False, paper_grid: bool = False):
     return PAPER_GRID_SPEEDS_KMH if paper_grid and family.key == "light" else family.grid_speeds_full
 
 
+def _six_digits(x: float) -> float:
+    """x to 6 significant digits: a derived model value that stays the same case (scenario hash)
+    when its eigen-analysis differs in the last bits."""
+    return float(f"{x:.6g}")
+
+
+def family_scenario(family: Family, extra: dict) -> dict:
+    """The family's base scenario with ``extra`` (path: value) applied."""
+    from ttbi_common.scenario import load_scenario_file
+    from ttbi_contact.runner.simulation import resolve_scenario
+    from .paths import set_path
+    scenario = load_scenario_file(resolve_scenario(family.base))
+    for path, value in extra.items():
+        scenario = set_path(scenario, path, value)
+    return scenario
+
+
+def _mode2(family: Family, extra: dict, quick: bool) -> dict:
+    """The two mode-2 studies: at the model's own 2.5 m x f2 speed, and on the bridge with its loaded
+    f2 at the paper's 20 Hz, at that bridge's 2.5 m x f2 speed (ttbi_studies.paper_bridges)."""
+    from .paper_bridges import BOGIE_WHEELBASE_M, PAPER_F2_HZ, bridge_with_loaded_f2, mode2_speed_kmh
+    scenario = family_scenario(family, extra)
+    places = MODE2_QUICK_M if quick else MODE2_PLACES_M
+    moved = bridge_with_loaded_f2(scenario, PAPER_F2_HZ)
+    v_own = round(mode2_speed_kmh(scenario), 1)
+    v_paper = round(3.6 * BOGIE_WHEELBASE_M * moved["loaded_frequencies_Hz"][1], 1)
+    common = {"base": family.base, "parameters": {f"{RSSI}.position_m": places},
+              "cases": [{"label": "smooth", **SMOOTH}], "outputs": "sampled"}
+    return {
+        "mode2": {"description": f"The model's own mode-2 speed 2.5 m x f2 = {v_own:g} km/h: RSSI at the interior "
+                                 "1/8 points and the smooth rail", "set": {**extra, "vehicle.speed_kmh": v_own},
+                  **common},
+        "mode2_paper_f2": {
+            "description": f"The bridge with its loaded f2 at the paper's {PAPER_F2_HZ:g} Hz (f1 kept), at 2.5 m x f2 = "
+                           f"{v_paper:g} km/h: RSSI at the interior 1/8 points and the smooth rail",
+            "set": {**extra, "vehicle.speed_kmh": v_paper,
+                    "bridge.shear_modulus_Pa": _six_digits(moved["shear_modulus_Pa"]),
+                    "bridge.second_moment_m4": _six_digits(moved["second_moment_m4"])}, **common},
+    }
+
+
+F12_VARIANTS = ("base", "shear_at_bridge_ends", "stiff_deck")
+"""The F12 ablation's models: the family's own; the ballast shear across the bridge ends switched
+the other way; a deck that does not bend (STIFF_DECK_SECOND_MOMENT_M4)."""
+
+
+def f12_variant_set(family: Family, variant: str) -> dict:
+    """path -> value of one F12 ablation variant (F12_VARIANTS) on the family's model."""
+    if variant == "base":
+        return {}
+    if variant == "shear_at_bridge_ends":
+        ballast = family_scenario(family, {})["track"].get("ballast", {})
+        return {"track.ballast.shear_at_bridge_ends": not bool(ballast.get("shear_at_bridge_ends", True))}
+    if variant == "stiff_deck":
+        return {"bridge.second_moment_m4": STIFF_DECK_SECOND_MOMENT_M4}
+    raise ValueError(f"variant: got {variant!r}; one of {list(F12_VARIANTS)}")
+
+
+def _f12_ablation(family: Family, extra: dict, quick: bool) -> dict:
+    speed = float(SPEEDS_QUICK[0]) if quick else F12_SPEED_KMH
+    rows = []
+    for variant in F12_VARIANTS:
+        change = f12_variant_set(family, variant)
+        rows.append({"label": f"{variant}/smooth", **change, **SMOOTH})
+        rows += [{"label": f"{variant}/rssi_{p:g}", **change, f"{RSSI}.position_m": p}
+                 for p in (F12_PLACES_QUICK_M if quick else F12_PLACES_M)]
+    return {"description": f"F12: where the largest ballast-deck connection force sits: smooth rail and RSSI over the "
+                           f"bridge start and at midspan at {speed:g} km/h, on the family's model, with the ballast "
+                           "shear across the bridge ends switched, and on a deck that does not bend",
+            "base": family.base, "set": {**extra, "vehicle.speed_kmh": speed}, "cases": rows}
+
+
 def family_sweeps(family: Family, quick: bool = False, paper_grid: bool = False) -> dict:
     """study -> sweep document (ttbi_studies.spec format) of one bridge family; ``output`` left to the caller."""
     extra = dict(QUICK_SET) if quick else {}
@@ -132,18 +226,22 @@ def family_sweeps(family: Family, quick: bool = False, paper_grid: bool = False)
             "description": "Figures 11 and 12: speed x RSSI location (1/8 points), RSSI 60 mm x 1.5 mm cavity",
             "base": base, "set": dict(extra),
             # speed first: the slowest (longest) cases start first, which balances the workers
-            "parameters": {"vehicle.speed_kmh": speeds, f"{RSSI}.position_m": places},
+            "parameters": {"vehicle.speed_kmh": speeds, f"{RSSI}.position_m": places}, "outputs": "sampled",
         },
         "grid_smooth": {
             "description": "Figures 11 and 12: the smooth rail at the same speeds (reference)",
             "base": base, "set": {**extra, **SMOOTH}, "parameters": {"vehicle.speed_kmh": speeds},
+            "outputs": "sampled",
         },
-        "modes180": {
-            "description": "Band split at 180 km/h: RSSI at 2/8, 4/8, 6/8 and the smooth rail",
-            "base": base, "set": {**extra, "vehicle.speed_kmh": 180.0},
-            "parameters": {f"{RSSI}.position_m": MODES180_QUICK_M if quick else MODES180_PLACES_M},
-            "cases": [{"label": "smooth", **SMOOTH}], "outputs": "histories",
+        **_mode2(family, extra, quick),
+        "speed_length": {
+            "description": "F11c: RSSI at L/4 longer than the wheel bridges (0.3, 1 m), 1.5 mm deep, at the grid's speeds",
+            "base": base, "set": {**extra, f"{RSSI}.position_m": F11C_PLACE_M},
+            "parameters": {"vehicle.speed_kmh": speeds,
+                           f"{RSSI}.length_m": SPEED_LENGTHS_QUICK_M if quick else SPEED_LENGTHS_M},
+            "outputs": "sampled",
         },
+        "f12_ablation": _f12_ablation(family, extra, quick),
         "fig13": {
             "description": "Figure 13: RSSI length, 0.5 mm deep cavity at midspan, 100 km/h",
             "base": base,

@@ -10,6 +10,9 @@ their largest differences relative to the reference's peak.
 
 from __future__ import annotations
 
+import functools
+import json
+
 import numpy as np
 
 from .paper_results import history_runs
@@ -19,7 +22,14 @@ REFERENCE_MODES = 30
 
 
 def _reference(scenario: dict) -> dict:
-    """The modal reference for a bundled sprung-mass scenario (smooth or one sinusoid)."""
+    """The modal reference for a bundled sprung-mass scenario (smooth or one sinusoid), computed once
+    per scenario in a process (a rewrite of the report, e.g. a rerun, does not solve it again)."""
+    return _reference_of(json.dumps(scenario, sort_keys=True, default=str))
+
+
+@functools.lru_cache(maxsize=4)
+def _reference_of(scenario_json: str) -> dict:
+    scenario = json.loads(scenario_json)
     v, br = scenario["vehicle"], scenario["bridge"]
     EI = br["youngs_modulus_Pa"] * br["second_moment_m4"]
     m = br["area_m2"] * br["density_kg_per_m3"]

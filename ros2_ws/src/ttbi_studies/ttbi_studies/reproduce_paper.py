@@ -41,6 +41,7 @@ from ttbi_common.scenario import ScenarioError
 
 from . import paper_studies as ps
 from .execute import SchedulerUnreachable, SweepRunner, dask_client
+from .paper_explanations import explain_family
 from .paper_results import ablation_results, family_results, missing_cases
 from .spec import load_sweep
 from .store import atomic_write_text
@@ -52,7 +53,7 @@ FAMILY_FIGURES = {"fig09": "fig09_time_histories", "fig10": "fig10_deck_spectra"
 
 
 RUN_ORDER = ("fig08_biggs", "fig08_sinusoidal", "fig09", "calibration", "fig14", "ablation_b", "ablation_c",
-             "modes180", "fig13", "grid_smooth", "calibrated_grid", "grid")
+             "mode2", "mode2_paper_f2", "fig13", "f12_ablation", "grid_smooth", "speed_length", "calibrated_grid", "grid")
 """Sweeps are submitted in this order (by the end of their key): the short studies first, so that
 an interrupted or late run has them; the grids, the largest, last."""
 
@@ -110,6 +111,7 @@ def compute_all(sweeps: dict, families) -> tuple[dict, dict]:
     for fam in families:
         fs = family_sweeps(sweeps, fam)
         r, d = family_results(fam, fs)
+        explain_family(fs, r, d)
         r["fig06_depth_m"] = res["fig06_depth_m"]["0.45"]
         res["families"][fam.key], data["families"][fam.key] = r, d
         res["ablation"][fam.key] = ablation_results(fs)

@@ -13,7 +13,7 @@ A sweep file is YAML (docs/studies.md has the full reference)::
     cases:                                     # optional: explicit rows, run after the product
       - {label: smooth, irregularities.rssi: []}
     output: results/speed_location             # optional; relative to this file's folder
-    outputs: summary                           # summary (default) | histories | bag | a list
+    outputs: summary                           # summary (default) | histories | sampled | bag | a list
 
 Every case is built into a full scenario and checked with ``check_scenario`` (every check of
 ttbi_contact's ``build_simulation``, without assembling the models) before any case runs; the
@@ -40,7 +40,7 @@ from ttbi_contact.runner.simulation import bundled_scenarios, check_scenario, re
 from .paths import PathError, has_path, parse_path, set_path
 
 SWEEP_KEYS = ("name", "description", "base", "set", "parameters", "cases", "output", "outputs")
-OUTPUT_KINDS = ("summary", "histories", "bag")
+OUTPUT_KINDS = ("summary", "histories", "sampled", "bag")
 RANGE_KEYS = ("start", "stop", "step")
 MAX_RANGE_VALUES = 100_000
 MAX_CASES = 10_000
@@ -344,12 +344,15 @@ def _case_row(i: int, row: Any, base: dict, fixed: Mapping) -> tuple:
 
 
 def _outputs(doc: Mapping, output: str | Path | None, folder: Path, sweep_name: str) -> tuple:
-    """(output folder, the extra outputs besides the summary: 'histories' and/or 'bag')."""
+    """(output folder, the extra outputs besides the summary: 'histories' or 'sampled', and/or 'bag')."""
     outputs = doc.get("outputs", "summary")
     kinds = [outputs] if isinstance(outputs, str) else outputs
     if not isinstance(kinds, list) or not kinds or any(k not in OUTPUT_KINDS for k in kinds):
         raise SweepError("outputs", outputs, f"expected one of {list(OUTPUT_KINDS)} or a list of them")
-    extra = tuple(k for k in ("histories", "bag") if k in kinds)
+    if "histories" in kinds and "sampled" in kinds:
+        raise SweepError("outputs", outputs, "'histories' or 'sampled', not both: the sampled arrays are a part of the "
+                         "histories")
+    extra = tuple(k for k in ("histories", "sampled", "bag") if k in kinds)
     if output is not None:
         out_dir = Path(output)
     elif doc.get("output") is not None:
