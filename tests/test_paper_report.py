@@ -136,3 +136,124 @@ def test_sprung_mass_reference_stays_independent_of_the_simulator():
             assert node.level == 0, "no relative imports"
             modules.add(node.module.split(".")[0])
     assert modules <= {"__future__", "numpy", "scipy"}, modules
+
+
+# ---------------------------------------------------------------------------------------------
+# the explanations' rules (paper_explanations' quantities -> paper_findings' reasons)
+# ---------------------------------------------------------------------------------------------
+
+def _mode2_study(mode2_by_place: dict, effect_by_place: dict, speed: float = 188.3, f2: float = 20.92) -> dict:
+    places = [float(p) for p in mode2_by_place]
+    return {"speed_kmh": speed, "frequencies_Hz": [5.59, f2, 43.3], "smooth_peak_mps2": 0.918,
+            "smooth_band_max_mps2": {"quasi_static": 0.27, "mode_1": 0.81, "mode_2": 0.09, "higher": 0.12},
+            "by_place": {p: {"effect_mps2": effect_by_place[p],
+                             "part_band_max_mps2": {"quasi_static": 0.0, "mode_1": 0.0005, "mode_2": mode2_by_place[p],
+                                                    "higher": 0.2, "raw": 0.2}} for p in mode2_by_place},
+            "effect_max_place_m": max(places, key=lambda p: effect_by_place[f"{p:g}"]),
+            "effect_min_place_m": min(places, key=lambda p: effect_by_place[f"{p:g}"]),
+            "mode2_max_place_m": max(places, key=lambda p: mode2_by_place[f"{p:g}"]),
+            "mode2_min_place_m": min(places, key=lambda p: mode2_by_place[f"{p:g}"]),
+            "mode2_shape_correlation": 0.94, "mode2_part_max_mps2": max(mode2_by_place.values()),
+            "mode2_part_over_peak": max(mode2_by_place.values()) / 0.918, "higher_share_of_part": 0.995}
+
+
+MODE2_BAND = {"2": 0.0107, "4": 0.0149, "6": 0.0123, "8": 0.0074, "10": 0.0122, "12": 0.0152, "14": 0.0107}
+EFFECT = {"2": 0.0, "4": -0.014, "6": 0.099, "8": 0.045, "10": -0.021, "12": 0.046, "14": 0.008}
+
+
+def test_the_mode2_runs_explain_f11a_and_f11b_by_the_band_and_the_peak():
+    light = _family(fig11_effect_max_place_m=14.0, fig11_effect_max_speed_kmh=40.0,
+                    fig11_effect_at_180_by_place_mps2={"2": 0.04, "4": 0.05, "6": 0.09, "8": 0.08, "10": 0.0,
+                                                       "12": 0.03, "14": -0.001},
+                    mode2=_mode2_study(MODE2_BAND, EFFECT),
+                    mode2_paper_f2=_mode2_study(MODE2_BAND, EFFECT, speed=180.0, f2=20.0))
+    rows = {r["id"]: r for r in pfind.findings_table({"families": {"light": light}})}
+    assert rows["F11a"]["verdict"] == "no" and rows["F11b"]["verdict"] == "no"   # the verdicts stay the grid's
+    a = rows["F11a"]["why"]
+    assert "own mode-2 speed (188 km/h" in a and "largest with the RSSI at 3/8 (+0.099" in a
+    assert "mode-2 band largest at 6/8 and least at 4/8" in a and "as the paper reads it" in a
+    assert "1.7 % of the peak" in a and "f2 moved to 20.0 Hz" in a
+    b = rows["F11b"]["why"]
+    assert "least at 4/8 (0.0074 m/s² against 0.0152 at the antinodes), the node of mode 2" in b
+    assert "the effect on the peak is least at 5/8" in b
+    # a mode-2 band that does not follow mode 2: not "as the paper reads it", no node
+    flat = dict(MODE2_BAND, **{"8": 0.0200})
+    light["mode2"] = _mode2_study(flat, EFFECT)
+    rows = {r["id"]: r for r in pfind.findings_table({"families": {"light": light}})}
+    assert "as the paper reads it" not in rows["F11a"]["why"] and "the node of mode 2" not in rows["F11b"]["why"]
+
+
+def _f11c(**over) -> dict:
+    r = {"f11c_place_corr_part_lowpass_min": 0.99, "f11c_place_corr_part_raw_max": -0.99, "f11c_force_band_Hz": 150.0,
+         "f11c_ratio_spread_lowpass": 1.8, "f11c_ratio_spread_raw": 17.8, "f11c_part_share_below_band_min": 0.92,
+         "f11c_part_f50_Hz_median": 67.0, "f11c_base_length_m": 0.06,
+         "f11c_mean_by_speed": {"40": {"lowpass_N": 38.2e3, "impulse_Ns": 136.0, "raw_N": 144e3},
+                                "200": {"lowpass_N": 3.7e3, "impulse_Ns": 42.0, "raw_N": 302e3}},
+         "f11c_by_length": {"0.06": {"effect_speed_correlation": -0.88, "effect_peak_speed_kmh": 40.0},
+                            "0.3": {"effect_speed_correlation": -0.52, "effect_peak_speed_kmh": 80.0},
+                            "1": {"effect_speed_correlation": 0.99, "effect_peak_speed_kmh": 200.0}},
+         "fig11_effect_speed_correlation": -0.87, "fig11_effect_mean_by_speed_mps2": {"40": 1.2, "200": 0.028}}
+    r.update(over)
+    return r
+
+
+def test_f11c_is_explained_by_the_band_limited_force_and_the_rssi_length():
+    row = pfind.judge_f11_speed(_f11c())
+    assert row["verdict"] == "no"
+    why = row["why"]
+    assert why.startswith("the deck follows the train's load change in the band it passes (low-passed at 150 Hz)")
+    assert "r >= +0.99" in why and "r <= -0.99" in why and "x1.8" in why and "x17.8" in why
+    assert "falls from 38.2 kN at 40 km/h to 3.7 at 200" in why and "from 136 to 42 N s" in why
+    assert "the paper's statement holds for 1000 mm, not for the paper's own RSSI" in why
+    # the deck following neither: said so; no length growing with speed: said so
+    why = pfind.judge_f11_speed(_f11c(f11c_place_corr_part_lowpass_min=0.6, f11c_by_length={
+        "0.06": {"effect_speed_correlation": -0.9, "effect_peak_speed_kmh": 40.0}}))["why"]
+    assert why.startswith("the deck follows neither") and "it grows with speed for none of them" in why
+    assert pfind.judge_f11_speed(_f11c(f11c_place_corr_part_lowpass_min=None))["why"] == "open"
+
+
+def _definitions(train: float) -> dict:
+    names = {"total": 0.08, "train": train, "train_en1990": 0.03, "local": 0.26, "local_train": 0.33,
+             "local_train_interior": 0.29, "midspan_train": 0.48}
+    return {k: {"what": k.replace("_", " "), "increase": v, "place_m": 14.0, "speed_kmh": 40.0} for k, v in names.items()}
+
+
+def test_f12a_is_judged_on_the_deck_total_train_induced_and_lists_every_definition():
+    row = pfind.judge_f12_increase(_family(f12_definitions=_definitions(0.125)))
+    assert row["verdict"] == "yes" and row["we_get"] == "+12 % (train)"
+    assert "Within 20 % of +15 %: train." in row["why"]
+    assert "local train +33 %" in row["why"] and "midspan train +48 %" in row["why"]
+    assert "the connection at midspan +48 % with the RSSI over it" in row["why"]
+    assert pfind.judge_f12_increase(_family(f12_definitions=_definitions(0.03)))["verdict"] == "no"
+
+
+def _ablation(base: float, stiff: float, shear: float, shear_on: bool) -> dict:
+    def entry(ratio, on=not shear_on):
+        return {"speed_kmh": 120.0, "shear_at_bridge_ends": on, "smooth": {"end_over_midspan": ratio}, "rssi": {}}
+    return {"base": entry(base), "stiff_deck": entry(stiff), "shear_at_bridge_ends": entry(shear, shear_on)}
+
+
+def test_f12b_names_the_cause_the_ablation_removes():
+    light = _family(fig12_local_force_position_m=0.2, f12_smooth_end_over_midspan={"40": 1.38, "200": 1.49},
+                    f12_ablation=_ablation(1.38, 1.01, 1.70, shear_on=False))
+    row = pfind.judge_f12_midspan(light)
+    assert row["verdict"] == "no"
+    assert "end / midspan 1.38-1.49" in row["why"] and "a deck that does not bend 1.01 (97 % of the ends' excess gone)" in row["why"]
+    assert "the deck does not yield" in row["why"]
+    assert "shear across the bridge ends off 1.70 (the excess 84 % larger)" in row["why"] and "no neighbour" in row["why"]
+    calibrated = dict(light, f12_ablation=_ablation(1.20, 1.12, 1.06, shear_on=True))
+    why = pfind.judge_f12_midspan(calibrated)["why"]
+    assert "on 1.06 (70 % of the ends' excess gone)" in why and "no neighbour" in why and "does not yield" not in why
+
+
+def test_f10_is_explained_by_the_band_split_of_the_rssis_own_part():
+    light = _family(fig09_rssi_quarter_bands=_bands(1.3, 3.3), fig09_part_higher_share=0.998, fig09_part_f50_Hz=63.0,
+                    fig09_part_f95_Hz=124.0,
+                    fig09_part_band_max_mps2={"quasi_static": 0.0, "mode_1": 0.0002, "mode_2": 0.011, "higher": 0.226,
+                                              "raw": 0.226},
+                    fig09_smooth_band_max_mps2={"quasi_static": 0.03, "mode_1": 0.25, "mode_2": 0.0137, "higher": 0.09})
+    row = pfind.judge_f10(light)
+    assert row["verdict"] == "partly"
+    assert row["why"].startswith("99.8 % of the energy of the RSSI's own part of the record (RSSI minus smooth) lies above")
+    assert "Its mode 2 is 80 % of the smooth run's (0.0137 m/s²), so mode 2 does not double" in row["why"]
+    assert "half its energy is above 63 Hz, 95 % below 124 Hz" in row["why"]

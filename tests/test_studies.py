@@ -316,16 +316,17 @@ def _csv_rows(path: Path) -> list:
 def test_reproduce_paper_quick(tmp_path, capsys):
     """Every figure and report section of the reproduction, on the quick subset of both bridge families."""
     import numpy as np
+    from scipy.signal import butter, sosfiltfilt
     from ttbi_contact.assessment.force_filter import max_lowpass_force_N
     from ttbi_studies import reproduce_paper
-    from ttbi_studies.paper_findings import FINDINGS
+    from ttbi_studies.paper_findings import FINDINGS, findings_table
 
     out = tmp_path / "paper"
     assert reproduce_paper.main(["--output", str(out), "--quick", "--workers", "2", "--quiet"]) == 0
     families = reproduce_paper.available_families()
     assert [f.key for f in families] == ["light", "calibrated"]
     names = reproduce_paper.figure_names(families)
-    assert len(names) == 4 + 2 * 6
+    assert len(names) == 4 + 2 * 9
     for fname in names.values():
         png = out / "figures" / fname
         assert png.is_file() and png.stat().st_size > 10_000, fname
@@ -377,6 +378,44 @@ def test_reproduce_paper_quick(tmp_path, capsys):
     # Figure 6 (geometry): the deepest point of the R = 0.45 m wheel
     assert 0.5e-3 < res["fig06_depth_m"]["0.45"] < 1.0e-3
     assert res["calibration"]["chosen"] is not None
+
+    # The explanations (ttbi_studies.paper_explanations), on the quick subset
+    rows = {(row["id"], row["family"]): row for row in findings_table(res)}
+    for fam, prefix in (("light", ""), ("calibrated", "calibrated_")):
+        r = res["families"][fam]
+        for fid in ("F10", "F11a", "F11b", "F12a", "F12b"):          # each reason comes from a run
+            assert rows[(fid, fam)]["why"] != "open", (fid, fam)
+        # mode 2: the own study runs at 2.5 m x the loaded f2 its smooth run reports; the other at the paper's 20 Hz
+        assert r["mode2"]["speed_kmh"] == pytest.approx(3.6 * 2.5 * r["mode2"]["frequencies_Hz"][1], abs=0.05)
+        assert r["mode2_paper_f2"]["frequencies_Hz"][1] == pytest.approx(20.0, abs=0.01)
+        assert r["mode2_paper_f2"]["frequencies_Hz"][0] == pytest.approx(r["mode2"]["frequencies_Hz"][0], rel=1e-3)
+        assert r["mode2_paper_f2"]["speed_kmh"] == pytest.approx(180.0, abs=0.1)
+        # F11c: one grid case's band-limited load change, from the stored arrays with scipy here
+        grid = {(float(row["irregularities.rssi[0].position_m"]), float(row["vehicle.speed_kmh"])): row
+                for row in _csv_rows(out / "studies" / f"paper_{prefix}grid" / "results.csv")}
+        smooth = {float(row["vehicle.speed_kmh"]): row
+                  for row in _csv_rows(out / "studies" / f"paper_{prefix}grid_smooth" / "results.csv")}
+        g = r["f11c_grid"]
+        p, v = g["places_m"][0], g["speeds_kmh"][-1]
+        h1 = np.load(out / "studies" / f"paper_{prefix}grid" / "cases" / grid[(p, v)]["case_id"] / "histories.npz")
+        h0 = np.load(out / "studies" / f"paper_{prefix}grid_smooth" / "cases" / smooth[v]["case_id"] / "histories.npz")
+        assert "wheel_force_N" not in h1.files                        # outputs: sampled
+        step = float(h1["train_load_step_s"])
+        n = min(h1["train_load_N"].size, h0["train_load_N"].size)
+        change = h1["train_load_N"][:n].astype(float) - h0["train_load_N"][:n]
+        band = sosfiltfilt(butter(4, r["f11c_force_band_Hz"], fs=1.0 / step, output="sos"), change)
+        assert g["lowpass_N"][0][-1] == pytest.approx(np.max(np.abs(band)), rel=1e-9)
+        assert g["raw_N"][0][-1] == pytest.approx(float(grid[(p, v)]["max_wheel_rail_force_N"])
+                                                  - float(smooth[v]["max_wheel_rail_force_N"]), rel=1e-12)
+        assert set(r["f11c_by_length"]) == {"0.06", "0.3"}
+        # F12: the deck total's increase is the one the grid table gives; the ablation has its three models
+        assert r["f12_definitions"]["train"]["increase"] == pytest.approx(r["fig12_train_increase_max"], rel=1e-12)
+        assert set(r["f12_ablation"]) == {"base", "shear_at_bridge_ends", "stiff_deck"}
+        assert r["f12_ablation"]["stiff_deck"]["second_moment_m4"] == 300.0
+        assert r["f12_ablation"]["shear_at_bridge_ends"]["shear_at_bridge_ends"] == (fam == "calibrated")
+    for section in ("## The RSSI's force change and the deck (F11c)", "## Mode 2 at the 2.5 m / T2 resonance (F11a/b)",
+                    "## Interface-force definitions and the F12 ablation"):
+        assert section in report
 
     # A rerun finds everything finished: nothing runs, the report is rewritten with the same numbers.
     capsys.readouterr()

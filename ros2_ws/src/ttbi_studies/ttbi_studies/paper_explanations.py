@@ -35,8 +35,9 @@ from .rssi_response import (band_limited_peak_N, deck_part_mps2, energy_quantile
                             force_change_N, largest_lobe_impulse_Ns)
 
 FORCE_BAND_HZ = 150.0
-"""Cut-off (Hz) of the band-limited force change: at least 95 % of the RSSI part's deck energy lies
-below it in every case of the full run (``f11c_part_share_below_band_min``)."""
+"""Cut-off (Hz) of the band-limited force change: the band the deck passes the RSSI's force change
+in (most of the RSSI part's deck energy lies below it: ``f11c_part_share_below_band_min`` gives the
+least share over the grid's cases, ``f11c_part_f95_Hz_max`` the highest 95 % point)."""
 CASE_KEYS = ("raw_N", "lowpass_N", "impulse_Ns", "effect_mps2", "part_mps2")
 
 
@@ -176,9 +177,10 @@ def _spread(ratios) -> float | None:
 def f11c_results(grid_sweep, smooth_sweep, length_sweep, res: dict) -> dict | None:
     """Over the grid: each case's numbers (module doc) as arrays over (place, speed) in
     res['f11c_grid']; the correlations over all cases of the deck part and of the effect with the
-    band-limited and with the raw force change (``f11c_corr_*``); at each place, how much the deck
-    part per kN of each varies over the speeds (``f11c_ratio_spread_lowpass`` /
-    ``_raw``: the largest max / min over the places); the means over the places by speed
+    band-limited and with the raw force change (``f11c_corr_*``); at each place, the correlation
+    over the speeds of the deck part with each (``f11c_place_corr_part_lowpass`` / ``_raw``, their
+    least and largest over the places) and how much the deck part per kN of each varies over the
+    speeds (``f11c_ratio_spread_lowpass`` / ``_raw``: the largest max / min over the places); the means over the places by speed
     (``f11c_mean_by_speed``); the deck band (``f11c_part_share_below_band_min``,
     ``f11c_part_f50_Hz_median``, ``f11c_part_f95_Hz_max``). Over the RSSI lengths at L/4 (the grid's
     60 mm and ``speed_length``'s): the numbers by speed and each length's correlation of the effect
@@ -204,10 +206,17 @@ def f11c_results(grid_sweep, smooth_sweep, length_sweep, res: dict) -> dict | No
         for force in ("lowpass_N", "raw_N"):
             res[f"f11c_corr_{what.split('_')[0]}_{force.split('_')[0]}"] = _corr(col[what], col[force])
     for force in ("lowpass_N", "raw_N"):
+        name = force.split("_")[0]
         spreads = [_spread([cases[(p, v)]["part_mps2"] / cases[(p, v)][force] for v in speeds if (p, v) in cases])
                    for p in places]
         spreads = [x for x in spreads if x is not None]
-        res[f"f11c_ratio_spread_{force.split('_')[0]}"] = max(spreads) if spreads else None
+        res[f"f11c_ratio_spread_{name}"] = max(spreads) if spreads else None
+        by_place = {f"{p:g}": _corr([cases[(p, v)][force] for v in speeds if (p, v) in cases],
+                                    [cases[(p, v)]["part_mps2"] for v in speeds if (p, v) in cases]) for p in places}
+        res[f"f11c_place_corr_part_{name}"] = by_place
+        found = [c for c in by_place.values() if c is not None]
+        res[f"f11c_place_corr_part_{name}_min"] = min(found) if found else None
+        res[f"f11c_place_corr_part_{name}_max"] = max(found) if found else None
     res["f11c_part_per_kN_lowpass_median"] = float(np.median([r["part_mps2"] / r["lowpass_N"] * 1e3 for r in rows]))
     res["f11c_mean_by_speed"] = {f"{v:g}": {k: float(np.mean([cases[(p, v)][k] for p in places if (p, v) in cases]))
                                             for k in CASE_KEYS} for v in speeds}

@@ -172,15 +172,15 @@ def judge_f11_least(r: dict) -> dict:
 
 def _f11c_text(r: dict) -> str:
     """What the RSSI's part over the grid and over the RSSI lengths shows (paper_explanations.f11c_results)."""
-    c_lp, c_raw = r.get("f11c_corr_part_lowpass"), r.get("f11c_corr_part_raw")
+    c_lp, c_raw = r.get("f11c_place_corr_part_lowpass_min"), r.get("f11c_place_corr_part_raw_max")
     if c_lp is None or c_raw is None:
         return OPEN
     fc = r["f11c_force_band_Hz"]
     follows = c_lp >= 0.9 and c_lp > c_raw
     text = ((f"the deck follows the train's load change in the band it passes (low-passed at {fc:.0f} Hz), not its raw "
              f"peak: " if follows else "the deck follows neither the band-limited nor the raw force change closely: ")
-            + f"over the grid the RSSI's part of the deck acceleration correlates with the first at r = {c_lp:+.2f}, with "
-            f"the raw peak change at r = {c_raw:+.2f}")
+            + f"at every RSSI place of the grid the RSSI's part of the deck acceleration correlates over the speeds "
+            f"with the first at r >= {c_lp:+.2f}, with the raw peak change at r <= {c_raw:+.2f}")
     if r.get("f11c_ratio_spread_lowpass") and r.get("f11c_ratio_spread_raw"):
         text += (f" (per kN of the first it varies by at most x{r['f11c_ratio_spread_lowpass']:.1f} over the speeds at a "
                  f"place, per kN of the second by x{r['f11c_ratio_spread_raw']:.1f})")
@@ -216,9 +216,10 @@ def _f11c_text(r: dict) -> str:
 def judge_f11_speed(r: dict) -> dict:
     """Correlation of the mean added acceleration (over locations) with speed: yes above 0.5,
     partly in [0, 0.5], no below 0. Why (_f11c_text): whether the RSSI's part of the deck
-    acceleration follows the band-limited force change (correlation over the grid of at least 0.9,
-    and above the raw peak's), how that change and the unloading impulse go with speed, and for
-    which RSSI lengths the effect grows with speed (correlation above 0.5)."""
+    acceleration follows the band-limited force change (at every place of the grid a correlation
+    over the speeds of at least 0.9, and above the raw peak change's at any place), how that change
+    and the unloading impulse go with speed, and for which RSSI lengths the effect grows with speed
+    (correlation above 0.5)."""
     c = r.get("fig11_effect_speed_correlation")
     by = r.get("fig11_effect_mean_by_speed_mps2")
     if c is None or not by:
@@ -310,7 +311,8 @@ def judge_f12_midspan(r: dict) -> dict:
     midspan, else no ('not run' when the runs report no position). Why: the smooth runs' ratio of
     the end connection's largest force to the midspan one's, and the ablation (paper_explanations.
     f12_ablation_results): a variant (a deck that does not bend; the ballast shear across the bridge
-    ends switched) that brings the ratio within 5 % of 1 names its cause."""
+    ends switched) that takes at least half of the ends' excess (ratio - 1) away names its cause, and
+    so does the shear switched off when it adds half or more to it."""
     pos = r.get("fig12_local_force_position_m")
     if pos is None:
         return {**NOT_RUN, "we_get": "not reported: the runs do not say where along the deck the largest "
@@ -325,22 +327,28 @@ def judge_f12_midspan(r: dict) -> dict:
         why = (f"the end connections carry the most in the smooth runs too: end / midspan {lo:.2f}-{hi:.2f} over the "
                f"speeds. Ablation at {base['speed_kmh']:g} km/h (smooth rail): the family's deck "
                f"{base['smooth']['end_over_midspan']:.2f}")
+        excess = base["smooth"]["end_over_midspan"] - 1.0
         causes = []
         for variant, what, cause in (
                 ("stiff_deck", "a deck that does not bend",
                  "over a support the deck does not yield under the track, inside the span it does and the rail spreads "
                  "a wheel's load over more connections"),
                 ("shear_at_bridge_ends", "the ballast shear across the bridge ends {onoff}",
-                 "without that shear the first ballast mass on the deck has no neighbour on the embankment to share "
-                 "its load")):
-            if variant not in abl:
+                 "without the shear across the ends the first ballast mass on the deck has no neighbour on the "
+                 "embankment to share its load")):
+            if variant not in abl or excess <= 0.0:
                 continue
             ratio = abl[variant]["smooth"]["end_over_midspan"]
-            why += f", {what.format(onoff='on' if abl[variant].get('shear_at_bridge_ends') else 'off')} {ratio:.2f}"
-            if abs(ratio - 1.0) <= 0.05 < base["smooth"]["end_over_midspan"] - 1.0:
+            removed = 1.0 - (ratio - 1.0) / excess
+            shear_on = abl[variant].get("shear_at_bridge_ends")
+            why += (f", {what.format(onoff='on' if shear_on else 'off')} {ratio:.2f} ("
+                    + (f"{100 * removed:.0f} % of the ends' excess gone" if removed >= 0 else
+                       f"the excess {100 * -removed:.0f} % larger") + ")")
+            # a cause: the variant takes half the excess away, or (the shear switched off) adds half to it
+            if removed >= 0.5 or (variant == "shear_at_bridge_ends" and not shear_on and removed <= -0.5):
                 causes.append(cause)
         if causes:
-            why += ": " + "; ".join(causes)
+            why += ": " + "; and ".join(causes)
         mid = base["rssi"].get(f"{ps.MIDSPAN_M:g}")
         if mid:
             why += (f". With the RSSI at midspan the largest rise is at the connection at x = "

@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 
 from . import paper_studies as ps
+from .paper_explain_report import f11c_lines, f12_lines, mode2_lines
 from .paper_findings import ablation_rows, findings_table, rel_verdict
 from .paper_maps import crit_label
 from .paper_results import load_study, ok
@@ -32,7 +33,8 @@ def findings_lines(results: dict) -> list:
     L = ["## Findings", "",
          "One row per finding of the paper and bridge family. *Reproduced*: yes / partly / no by the rule in "
          "ttbi_studies/paper_findings.py (mostly: within 20 % of the paper's value is yes, within 50 % partly). "
-         "*Why*: an explanation only where a run or a computed quantity shows it; otherwise open.", "",
+         "*Why*: an explanation only where a run or a computed quantity shows it (the rule with each judge); otherwise "
+         "open.", "",
          "| # | paper says | bridge | we get | reproduced | why | shown by |", "|---|---|---|---|---|---|---|"]
     for row in findings_table(results):
         L.append(f"| {row['id']} | {_cell(row['paper'])} | {row['family']} | {_cell(row['we_get'])} | "
@@ -217,13 +219,16 @@ def write_report(out: Path, results: dict, quick: bool, sweeps: dict, fig_files:
           "Max deck acceleration: the largest |a| over the seven 1/8-point sensors; wheel-rail forces are total "
           "contact forces (static load included). Grid speeds: "
           + "; ".join(f"{key} {_speeds_text(speeds)}" for key, speeds in _grid_speeds(results).items())
-          + " (20 km/h steps keep the whole reproduction within 15 minutes on 2 cores; --paper-grid runs the "
+          + " (20 km/h steps keep the whole reproduction within 10 minutes on 2 cores; --paper-grid runs the "
           "light family at the paper's 10 km/h steps).", ""]
     L += findings_lines(results)
     L += ablation_lines(results)
     L += frequency_lines(results)
     L += band_lines(results)
+    L += f11c_lines(results)
+    L += mode2_lines(results)
     L += interface_lines(results)
+    L += f12_lines(results)
     L += validation_lines(results)
     L += calibration_lines(results)
     L += ["## Figures", ""] + [f"- {key}: `figures/{name}`" for key, name in fig_files.items()] + [""]

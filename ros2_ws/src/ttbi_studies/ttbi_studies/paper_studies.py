@@ -14,7 +14,7 @@ R = 0.45 m, RSSI 60 mm x 1.5 mm cavity unless said:
 - ``mode2_paper_f2``: the same on the bridge with its loaded f2 moved to the paper's 20 Hz (f1 kept),
   at its own 2.5 m x f2 speed (180 km/h);
 - ``speed_length``: RSSI at L/4, lengths 0.3 and 1 m (longer than l* = pi sqrt(2 A R) = 115 mm, the
-  shortest 1.5 mm cavity the wheel follows) at the grid's speeds; sampled histories kept (with the
+  shortest 1.5 mm cavity the wheel follows) at 40, 80, ..., 200 km/h; sampled histories kept (with the
   grid's 60 mm at L/4: how the RSSI's effect goes with speed for a bridged and a followed defect, F11c);
 - ``f12_ablation``: smooth rail and RSSI at the bridge start (over the end connection) and at
   midspan, at one speed, on the family's model, with the ballast shear across the bridge ends
@@ -100,6 +100,9 @@ MODE2_PLACES_M = EIGHTHS_M[1:-1]
 """The interior 1/8 points (2 .. 14 m): the mode-2 studies' RSSI places."""
 SPEED_LENGTHS_M = [0.3, 1.0]
 """RSSI lengths of ``speed_length`` (besides the grid's 60 mm), both longer than l* = 115 mm."""
+SPEED_LENGTH_SPEEDS_KMH = [40, 80, 120, 160, 200]
+"""Speeds of ``speed_length``: every other grid speed (its smooth runs are the grid's); a long RSSI
+takes fine steps over its whole length, the 1 m one at 40 km/h 3 s of CPU."""
 F11C_PLACE_M = 4.0
 F12_SPEED_KMH = 120.0
 F12_PLACES_M = [0.0, MIDSPAN_M]
@@ -112,7 +115,8 @@ LENGTHS_QUICK_M = [0.06, 0.45]
 AMPLITUDES_QUICK_M = [-0.0008, 0.0, 0.0008]
 MODE2_QUICK_M = [4.0, 8.0]
 SPEED_LENGTHS_QUICK_M = [0.3]
-F12_PLACES_QUICK_M = [0.0]
+F12_PLACES_QUICK_M: list = []
+"""The quick subset's F12 ablation: the smooth runs only (where the largest connection force sits)."""
 
 QUICK_SET = {"vehicle.number_of_cars": 1, "track.approach_length_m": 30.0, "track.exit_length_m": 30.0}
 """Short model of ``--quick``: one car; 30 m of track before and after the bridge is enough for it."""
@@ -237,7 +241,7 @@ def family_sweeps(family: Family, quick: bool = False, paper_grid: bool = False)
         "speed_length": {
             "description": "F11c: RSSI at L/4 longer than the wheel bridges (0.3, 1 m), 1.5 mm deep, at the grid's speeds",
             "base": base, "set": {**extra, f"{RSSI}.position_m": F11C_PLACE_M},
-            "parameters": {"vehicle.speed_kmh": speeds,
+            "parameters": {"vehicle.speed_kmh": speeds if quick else SPEED_LENGTH_SPEEDS_KMH,
                            f"{RSSI}.length_m": SPEED_LENGTHS_QUICK_M if quick else SPEED_LENGTHS_M},
             "outputs": "sampled",
         },

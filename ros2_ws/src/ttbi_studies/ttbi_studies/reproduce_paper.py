@@ -11,11 +11,14 @@ writes into DIR::
                      ablation, frequencies and critical speeds, band split, interface forces, Figure 8
     results.json     every number the report quotes (SI units), machine-readable
     figures/         fig06_contact_path.png, fig08_validation.png, ablation_contact.png,
-                     calibration_deck_mass.png, and per bridge family fig09 ... fig14 (<name>_<family>.png)
+                     calibration_deck_mass.png, and per bridge family fig09 ... fig14, f11c_force_band,
+                     mode2_places, f12_interface (<name>_<family>.png)
     studies/paper_<study>/   the sweep folders (results.csv, cases/*.json, histories)
 
 Modules: paper_studies (what runs), paper_results and paper_validation (the numbers),
-paper_figures and paper_maps (the plots), paper_findings (the verdicts), paper_report (report.md).
+paper_explanations (the quantities behind the findings we do not reproduce), paper_figures,
+paper_maps and paper_explain_figures (the plots), paper_findings (the verdicts), paper_report
+(report.md).
 
 ``--quick``: a coarse subset on a one-car model (paper_studies.QUICK_SET), for tests; its numbers
 are not the paper's cases and the report says so.
@@ -49,7 +52,8 @@ from .store import atomic_write_text
 FIGURES = {"fig06": "fig06_contact_path.png", "fig08": "fig08_validation.png",
            "ablation": "ablation_contact.png", "calibration": "calibration_deck_mass.png"}
 FAMILY_FIGURES = {"fig09": "fig09_time_histories", "fig10": "fig10_deck_spectra", "fig11": "fig11_max_bridge_acc",
-                  "fig12": "fig12_interface_force", "fig13": "fig13_rssi_length", "fig14": "fig14_rssi_amplitude"}
+                  "fig12": "fig12_interface_force", "fig13": "fig13_rssi_length", "fig14": "fig14_rssi_amplitude",
+                  "f11c": "f11c_force_band", "mode2": "mode2_places", "f12": "f12_interface"}
 
 
 RUN_ORDER = ("fig08_biggs", "fig08_sinusoidal", "fig09", "calibration", "fig14", "ablation_b", "ablation_c",
@@ -123,6 +127,7 @@ def make_figures(out: Path, res: dict, data: dict, families) -> dict:
     """Write the PNG figures that have data; return key -> file name."""
     import matplotlib
     matplotlib.use("Agg")
+    from . import paper_explain_figures as pe
     from . import paper_figures as pf
     from . import paper_maps as pm
     from .paper_findings import follow_length_m
@@ -161,6 +166,11 @@ def make_figures(out: Path, res: dict, data: dict, families) -> dict:
         if d["fig14"]["rows"]:
             files[f"fig14_{k}"] = names[f"fig14_{k}"]
             pm.plot_figure14(d["fig14"], fig_dir / names[f"fig14_{k}"], title)
+        for key, ready, plot in (("f11c", r.get("f11c_grid"), pe.plot_f11c), ("mode2", r.get("mode2"), pe.plot_mode2),
+                                 ("f12", r.get("f12_definitions"), pe.plot_f12)):
+            if ready:
+                files[f"{key}_{k}"] = names[f"{key}_{k}"]
+                plot(r, fig_dir / names[f"{key}_{k}"], title)
     return files
 
 
