@@ -282,6 +282,10 @@ BAD_SWEEPS = [
     ("unknown_sweep_key", {"parameter": {"vehicle.speed_kmh": [100]}}, r"parameter: .*unknown key in a sweep file"),
     ("bad_base", {"base": "no_such_scenario", "parameters": {"vehicle.speed_kmh": [100]}},
      r"base: got 'no_such_scenario'; expected a YAML file or one of the bundled scenarios"),
+    ("bad_outputs", {"parameters": {"vehicle.speed_kmh": [100]}, "outputs": "everything"},
+     r"outputs: got 'everything'; expected one of \['summary', 'histories', 'sampled', 'bag'\]"),
+    ("histories_and_sampled", {"parameters": {"vehicle.speed_kmh": [100]}, "outputs": ["histories", "sampled"]},
+     r"outputs: got \['histories', 'sampled'\]; 'histories' or 'sampled', not both"),
 ]
 
 
