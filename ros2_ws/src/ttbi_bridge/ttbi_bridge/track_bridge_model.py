@@ -408,6 +408,25 @@ class TrackBridgeModel:
         samples = np.ascontiguousarray(sample_positions_m, dtype=float)
         return modelled_shares(self.handover_m, samples) * self.rail_displacement(u, samples)
 
+    def station_influence_lines(self, rail_x_m) -> np.ndarray:
+        """Static influence lines of the deck stations (sensors.stations): [s, j] is the static
+        deck displacement (m, upward, from the dead-load state) at station s under a downward
+        newton on the rail at rail_x_m[j] (m), times the modelled share s(x) of a handover zone.
+
+        By Maxwell-Betti reciprocity (K symmetric) it is minus the rail displacement at x under
+        an upward newton on the station's deck DOF: one static solve per station, whatever the
+        number of positions. A station on a support reads 0."""
+        x = np.ascontiguousarray(rail_x_m, dtype=float)
+        out = np.zeros((len(self._station_dof), x.size))
+        share = modelled_shares(self.handover_m, x)
+        for s, dof in enumerate(self._station_dof):
+            if dof < 0:
+                continue
+            unit = np.zeros(self.n_dof)
+            unit[dof] = 1.0
+            out[s] = -share * self.rail_displacement(self.integrator.static_solve(unit), x)
+        return out
+
     def foundation_flexibility(self, wheel_x_m) -> np.ndarray:
         """H[i, j] (m/N): the static flexibility of the track beyond the modelled one under the
         wheels at x (m), times their foundation shares (track_foundation; all zeros while every

@@ -69,6 +69,18 @@ class VehicleModel:
             self.gravity = np.tile(gravity_load(params.car), n)
             self.wheel_dof = np.concatenate([np.array(WHEEL_DOFS) + N_DOF * car for car in range(n)])
             self.body_dof = np.array([N_DOF * car for car in range(n)])   # car body bounce DOFs
+        elif params.type == "hslm" and params.hslm.cars:
+            # An HSLM train as railcars (hslm_railcars.py): cars of their own geometry, still
+            # independent, so the matrices stay block-diagonal.
+            self.contact_kind = CONTACT_HERTZ
+            cars = params.hslm.cars
+            self.car_ids = [f"car{k + 1}" for k in range(len(cars))]
+            self.wheel_ids = [f"car{k + 1}_w{j + 1}" for k in range(len(cars)) for j in range(4)]
+            blocks = [railcar_matrices(car) for car in cars]
+            M, C, K = (scipy.linalg.block_diag(*[b[i] for b in blocks]) for i in range(3))
+            self.gravity = np.concatenate([gravity_load(car) for car in cars])
+            self.wheel_dof = np.concatenate([np.array(WHEEL_DOFS) + N_DOF * car for car in range(len(cars))])
+            self.body_dof = np.array([N_DOF * car for car in range(len(cars))])
         elif params.type == "sprung_mass":
             self.contact_kind = CONTACT_LINEAR
             self.car_ids = ["mass"]
@@ -82,13 +94,13 @@ class VehicleModel:
         else:
             self.contact_kind = CONTACT_PRESCRIBED
             self.car_ids = []
-            self.wheel_ids = ["force"]
+            self.wheel_ids = ["force"] if params.type != "hslm" else [f"axle{i + 1}" for i in range(self.n_wheels)]
             M = C = K = None
             self.gravity = np.zeros(0)
             self.wheel_dof = np.zeros(0, dtype=int)
             self.body_dof = np.zeros(0, dtype=int)
         # The cars run independently: the train's matrices are block-diagonal, one block per car.
-        block = N_DOF if params.type == "train" else None
+        block = N_DOF if self.contact_kind == CONTACT_HERTZ else None
         self.integrator = NewmarkIntegrator(M, C, K, beta, gamma, block) if M is not None else None
         self._step_contexts: dict[float, VehicleStepContext] = {}
 
@@ -114,6 +126,8 @@ class VehicleModel:
         """Static wheel loads (N) with the wheels held at the given displacements (m; default:
         all on a rigid level rail). The state is not changed."""
         if self.integrator is None:
+            if self.params.type == "hslm":
+                return self.params.hslm.axle_forces_N.copy()
             return np.full(self.n_wheels, self.params.force_N)
         disp = np.zeros(self.n_wheels) if wheel_disp_m is None else np.asarray(wheel_disp_m, dtype=float)
         return self._static_reactions(disp)[1]

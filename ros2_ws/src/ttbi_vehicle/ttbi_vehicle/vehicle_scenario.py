@@ -6,7 +6,10 @@ Three kinds of moving subsystem:
 - ``sprung_mass``: one mass on a linear spring whose lower end follows the rail (the moving
   sprung mass benchmark of paper 3.2; the spring is the contact element);
 - ``moving_force``: constant vertical forces (no dynamics), for the closed-form check of the
-  bridge model.
+  bridge model;
+- ``hslm``: one of the EN 1991-2 HSLM-A trains (hslm.py) with its axle geometry, as moving
+  forces of P / 2 per rail (``model: moving_forces``, the default), or as the 10-DOF railcars of
+  ``train`` placed on the same bogies (``model: railcar``; hslm_railcars.py).
 x = 0 is the start of the bridge; the vehicle moves towards +x at constant speed.
 """
 
@@ -18,9 +21,10 @@ import numpy as np
 
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_number, get_section
 
+from .hslm_railcars import parse_hslm
 from .railcar import RailcarParameters
 
-VEHICLE_TYPES = ("train", "sprung_mass", "moving_force")
+VEHICLE_TYPES = ("train", "sprung_mass", "moving_force", "hslm")
 
 SPEED_RANGE_KMH = (1.0, 600.0)
 """Speeds accepted (km/h): walking pace to beyond the fastest trains."""
@@ -64,9 +68,13 @@ class VehicleParameters:
     damping_Ns_per_m: float = 0.0
     # moving force
     force_N: float = 0.0
+    # hslm (hslm_railcars.HslmVehicle: the train, its axles, forces and, for model railcar, cars)
+    hslm: object = None
 
     def wheel_offsets_m(self) -> np.ndarray:
         """Every wheel's position relative to the leading wheel (m, <= 0)."""
+        if self.type == "hslm":
+            return -self.hslm.axle_positions_m
         if self.type != "train":
             return np.zeros(1)
         per_car = self.car.axle_offsets_m()
@@ -128,6 +136,13 @@ def parse_vehicle(scenario: dict) -> VehicleParameters:
             stiffness_N_per_m=get_number(sec, "stiffness_N_per_m", p, positive=True),
             damping_Ns_per_m=get_number(sec, "damping_Ns_per_m", p, 0.0, non_negative=True),
         )
+    if vtype == "hslm":
+        hslm = parse_hslm(sec, p, common)
+        return VehicleParameters(
+            type=vtype, speed_mps=_speed(sec, p),
+            leading_wheel_start_m=get_number(sec, "leading_wheel_start_m", p, -2.0),
+            wheel_radius_m=hslm.wheel_radius_m, car=hslm.cars[0] if hslm.cars else None,
+            number_of_cars=len(hslm.cars), hslm=hslm)
     check_keys(sec, p, common + ["force_N"], required=["force_N"])
     return VehicleParameters(
         type=vtype, speed_mps=_speed(sec, p),

@@ -136,7 +136,7 @@ def _checked_parts(scenario: dict) -> tuple:
                             "must be <= 0: the vehicle starts off the bridge (x = 0 is the bridge start)")
     run_sec = get_section(scenario, "run", required=False)
     check_keys(run_sec, "run", ["end_gap_m", "duration_s"])
-    end_gap = get_number(run_sec, "end_gap_m", "run", 2.0 if vehicle_p.type == "train" else 0.0,
+    end_gap = get_number(run_sec, "end_gap_m", "run", 2.0 if vehicle_p.car is not None else 0.0,
                          non_negative=True)
     t_pass = (L + end_gap - (x0 + offsets[-1])) / vehicle_p.speed_mps
     duration = get_number(run_sec, "duration_s", "run", t_pass, positive=True)
