@@ -11,8 +11,8 @@ envelope over the trains, the governing train and speed, PASS or FAIL.
   span); y_dyn is the run's largest deflection there, y_stat the static deflection of the same
   forces on the same model moved along the track (:func:`static_peak_m`: the station's static
   influence line, TrackBridgeModel.station_influence_lines, summed over the axles).
-- Envelope: at every speed of any train's grid, the largest of the trains run at that speed;
-  the governing case is the largest value of all.
+- Envelope: at every speed of any train's grid, the largest of the trains' curves (each linear
+  between the speeds it was run at); the governing case is the largest value of a case that ran.
 """
 
 from __future__ import annotations
@@ -101,25 +101,29 @@ def train_curve(name: str, sweep, records: dict, station: str, static_m: float, 
 
 
 def envelope(curves: list) -> dict:
-    """Over every speed any train was run at (km/h, ascending): the largest EN 1990 peak of the
-    trains run at that speed and which train; the largest dynamic amplification likewise."""
+    """Over every speed any train was run at (km/h, ascending): the largest of the trains'
+    curves there (each train's curve linear between the speeds it was run at, as drawn; a train
+    counts only inside its own range) and which train it is; the same for the dynamic
+    amplification. The governing case (:func:`governing`) is always a case that ran."""
     speeds = np.unique(np.concatenate([c.speeds_kmh for c in curves]))
-    acc, acc_train, amp, amp_train = [], [], [], []
-    for v in speeds:
-        best_a, who_a, best_f, who_f = -math.inf, None, -math.inf, None
+
+    def upper(values_of):
+        best, who = np.full(speeds.size, -np.inf), [None] * speeds.size
         for c in curves:
-            hit = np.flatnonzero(np.isclose(c.speeds_kmh, v))
-            if hit.size == 0:
+            y = values_of(c)
+            ok = np.isfinite(y)
+            if ok.sum() < 1:
                 continue
-            a, f = c.acc_mps2[hit[0]], c.amplification[hit[0]]
-            if np.isfinite(a) and a > best_a:
-                best_a, who_a = a, c.name
-            if np.isfinite(f) and f > best_f:
-                best_f, who_f = f, c.name
-        acc.append(best_a if who_a else math.nan), acc_train.append(who_a)
-        amp.append(best_f if who_f else math.nan), amp_train.append(who_f)
-    return {"speeds_kmh": speeds, "acc_mps2": np.asarray(acc), "acc_train": acc_train,
-            "amplification": np.asarray(amp), "amplification_train": amp_train}
+            inside = (speeds >= c.speeds_kmh[ok][0] - 1e-9) & (speeds <= c.speeds_kmh[ok][-1] + 1e-9)
+            at = np.interp(speeds, c.speeds_kmh[ok], y[ok])
+            for k in np.flatnonzero(inside & (at > best)):
+                best[k], who[k] = at[k], c.name
+        return np.where(np.isfinite(best), best, np.nan), who
+
+    acc, acc_train = upper(lambda c: c.acc_mps2)
+    amp, amp_train = upper(lambda c: c.amplification)
+    return {"speeds_kmh": speeds, "acc_mps2": acc, "acc_train": acc_train,
+            "amplification": amp, "amplification_train": amp_train}
 
 
 def governing(curves: list, limit_mps2: float) -> dict:
