@@ -12,7 +12,8 @@
    ``python -m ttbi_studies.assess`` on the same beam, run in this process without Dask).
 """
 
-import copy
+import csv
+import importlib
 import json
 import math
 
@@ -21,9 +22,9 @@ import pytest
 import yaml
 from scipy import signal
 
-from ttbi_common.scenario import ScenarioError
+from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_contact.runner.in_process import run_simulation
-from ttbi_contact.runner.simulation import build_simulation
+from ttbi_contact.runner.simulation import build_simulation, resolve_scenario
 from ttbi_studies import assess
 from ttbi_studies.hslm_cases import additional_damping_percent
 from ttbi_studies.hslm_speeds import resonant_speeds_kmh, speed_grid_kmh
@@ -94,8 +95,6 @@ def test_railcar_model_puts_cars_on_the_same_axles_with_half_the_axle_force_per_
 
 @pytest.fixture(scope="module")
 def calibrated_car():
-    from ttbi_common.scenario import load_scenario_file
-    from ttbi_contact.runner.simulation import resolve_scenario
     car = load_scenario_file(resolve_scenario("paper_calibrated_140kmh_smooth"))["vehicle"]["car"]
     return {k: v for k, v in car.items() if k not in ("car_body_mass_kg", "bogie_centre_distance_m", "wheelbase_m")}
 
@@ -277,3 +276,48 @@ def test_check_refuses_bad_options_with_exit_2(args, message, capsys, tmp_path):
     assert assess.main(["moving_force_beam", *args, "--output", str(tmp_path / "x")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+# --- 4. the static influence line behind y_stat; the future-work studies --------------------
+
+def test_station_influence_lines_equal_direct_static_solves():
+    """Maxwell-Betti: the deck stations' influence lines from one solve per station equal the
+    static deck deflection under a newton placed on the rail (calibrated deck, on the bridge, on
+    the approach and in the handover zone); measured 6e-16 of the largest."""
+    sc = load_scenario_file(resolve_scenario("paper_calibrated_140kmh_smooth"))
+    sc["vehicle"] = {"type": "hslm", "hslm": "A1", "speed_kmh": 180.0}
+    for key in ("approach_length_m", "exit_length_m"):
+        sc["track"].pop(key)
+    tb = build_simulation(sc).track_bridge
+    x = np.array([tb.rail_line.start_m + 2.0, -3.0, 2.3, 8.0, 11.7, 15.9, 20.0])
+    lines = tb.station_influence_lines(x)
+    for j, xj in enumerate(x):
+        u = tb.integrator.static_solve(tb.modelled_loads(np.array([xj]), np.array([1.0])))
+        tb.integrator.set_static_state(u)
+        direct = tb.sensor_readings()["disp_m"]
+        assert np.max(np.abs(direct - lines[:, j])) <= 1e-12 * np.max(np.abs(lines))
+
+
+@pytest.mark.parametrize("module, label", [("span_study", "span/speed"), ("train_type_study", "train/speed")])
+def test_future_work_studies_write_their_tables_and_plots(module, label, tmp_path, capsys):
+    """The quick variants (one car, short approaches) of the two studies, in this process."""
+    study = importlib.import_module(f"ttbi_studies.{module}")
+    assert study.main(["--quick", "--serial", "--quiet", "--output", str(tmp_path)]) == 0
+    assert f"2 {label} pairs" in capsys.readouterr().out
+    rows = (tmp_path / "results.csv").read_text().splitlines()
+    assert len(rows) == 3
+    for name in ("report.md", "figures/" + ("span_study.png" if module == "span_study" else "train_types.png")):
+        assert (tmp_path / name).is_file()
+    # The RSSI raises the peak wheel-rail force in every row (the paper's Figure 9 finding).
+    for row in csv.DictReader(rows):
+        assert float(row["force_increase"]) > 1.0
+
+
+def test_freight_wagon_carries_its_specified_axle_load():
+    from ttbi_studies.freight_wagon import WHEELSET_LOAD_N, freight_vehicle_section, static_wheel_load_N
+    sc = {"vehicle": freight_vehicle_section(3, 100.0), "track": {"model": "none"},
+          "bridge": {"length_m": 16.0, "youngs_modulus_Pa": 3e10, "area_m2": 26.8, "second_moment_m4": 1.8497,
+                     "density_kg_per_m3": 2500.0}}
+    loads = build_simulation(sc).vehicle.static_wheel_loads_N()
+    assert np.allclose(loads, static_wheel_load_N(), rtol=1e-9)
+    assert static_wheel_load_N() == pytest.approx(WHEELSET_LOAD_N / 2, rel=1.5e-3)

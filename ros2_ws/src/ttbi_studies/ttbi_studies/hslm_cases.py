@@ -32,8 +32,8 @@ import yaml
 from ttbi_common.scenario import ScenarioError
 from ttbi_vehicle.hslm import HSLM_A
 
-from .hslm_speeds import speed_grid_kmh
-from .spec import Sweep, load_sweep
+from .hslm_speeds import resonant_speeds_kmh, speed_grid_kmh
+from .spec import load_sweep
 from .store import atomic_write_text
 
 ASSESSMENT_STEP_S = 1.0e-3
@@ -94,7 +94,6 @@ class TrainPlan:
 
 def train_plans(trains, v_start_kmh: float, v_max_kmh: float, n0_hz: float, damping_ratio: float) -> list:
     """The speed grid of every train (hslm_speeds.speed_grid_kmh)."""
-    from .hslm_speeds import resonant_speeds_kmh
     plans = []
     for name in trains:
         t = HSLM_A[name]
@@ -147,6 +146,3 @@ def speed_text(v_kmh: float) -> str:
     """A speed as the report writes it (km/h, up to two decimals)."""
     return f"{v_kmh:.2f}".rstrip("0").rstrip(".") if not math.isnan(v_kmh) else "-"
 
-
-__all__ = ["ASSESSMENT_STEP_S", "Sweep", "TrainPlan", "additional_damping_percent", "all_sweeps", "assessed_scenario",
-           "check_cases", "speed_text", "train_plans", "train_sweeps", "write_assessed_scenario"]
