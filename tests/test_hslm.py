@@ -238,6 +238,8 @@ def beam_check(tmp_path_factory):
 
 
 def test_check_finds_the_resonance_peaks_where_v_equals_n0_d_over_i(beam_check, capsys):
+    """Measured on 2026-12-24: the EN 1990 peaks at 130.0 km/h (v_2 = 129.6) and 85.97 km/h
+    (v_3 = 86.4), one grid step from v_i; 1 + phi'dyn peaks at 129.6 km/h."""
     code, out, _ = beam_check
     assert code == 0
     res = json.loads((out / "results.json").read_text())
