@@ -234,6 +234,10 @@ def check_run_size(vehicle_p, solver, duration_s: float, rssi: list, wide_half_w
                             f"the run would have up to {steps} time steps ({n_coarse} coarse, each split into "
                             f"{n_fine} near an RSSI); " + limit)
     if steps * n_wheels > MAX_WHEEL_STEPS:
+        if vehicle_p.type == "hslm":
+            raise ScenarioError("vehicle.speed_kmh", round(3.6 * vehicle_p.speed_mps, 6),
+                                f"HSLM-{vehicle_p.hslm.train.name}'s {n_wheels} axles over up to {steps} time steps: "
+                                f"at most {MAX_WHEEL_STEPS} axle steps allowed (a higher speed or a shorter run)")
         raise ScenarioError("vehicle.number_of_cars", vehicle_p.number_of_cars,
                             f"{n_wheels} wheels over up to {steps} time steps: at most {MAX_WHEEL_STEPS} wheel "
                             "steps allowed (fewer cars or a shorter run)")
