@@ -33,7 +33,7 @@ def report_text(info: dict, curves: list, gov: dict, figures: dict) -> str:
         lines += ["Some cases have not finished (or failed): the verdict needs every train at every speed; "
                   "rerun the same command to finish them.", ""]
     lines += ["## What was checked", "",
-              f"- Bridge: {info['description']}; span {info['span_m']:g} m; loaded bridge (with the track's mass) "
+              f"- Bridge: the scenario's (\"{info['description']}\"); span {info['span_m']:g} m; loaded bridge (with the track's mass) "
               f"n0 = f1 = {info['f1_Hz']:.3f} Hz, f3 = {info['f3_Hz']:.2f} Hz; EN 1990 low-pass at "
               f"max(30 Hz, 1.5 f1, f3) = {info['cutoff_Hz']:.2f} Hz.",
               f"- Damping: Rayleigh, {100 * info['damping_ratio']:.3g} % on modes {info['damping_modes']}"
