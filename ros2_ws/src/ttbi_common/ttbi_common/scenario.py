@@ -252,7 +252,8 @@ def get_number(section: Mapping, key: str, path: str, default: Any = None, *, po
 
 def _unit(key: str) -> str:
     """' <unit>' from a key such as speed_kmh or length_m (the unit is the last part of the name)."""
-    for suffix, unit in (("_kmh", "km/h"), ("_mps", "m/s"), ("_m", "m"), ("_s", "s"), ("_Hz", "Hz")):
+    for suffix, unit in (("_kmh", "km/h"), ("_mps", "m/s"), ("_mps2", "m/s^2"), ("_m", "m"), ("_s", "s"),
+                         ("_Hz", "Hz")):
         if key.endswith(suffix):
             return " " + unit
     return ""

@@ -228,10 +228,11 @@ class VehicleProxy(_LockstepProxy):
         self.wheel_ids = local_model.wheel_ids
         self.car_ids = local_model.car_ids
         self.speed_mps = local_model.speed_mps
+        self.acceleration_mps2 = local_model.acceleration_mps2
         self.contact_kind = local_model.contact_kind
         self.wheel_radius_m = local_model.wheel_radius_m
         self.contact_stiffness_N_per_m = local_model.contact_stiffness_N_per_m
-        self.wheel_positions_m = local_model.wheel_positions_m      # kinematics: x(t) = x0 + v t
+        self.wheel_positions_m = local_model.wheel_positions_m      # kinematics: x(t) = x0 + v0 t + a t^2 / 2
 
     def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray:
         disp = float_array([]) if wheel_disp_m is None else float_array(wheel_disp_m)

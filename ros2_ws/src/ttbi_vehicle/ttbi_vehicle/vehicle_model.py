@@ -20,6 +20,7 @@ import scipy.linalg
 from ttbi_common.constants import GRAVITY_MPS2
 from ttbi_common.newmark import DenseStepInputs, NewmarkIntegrator, StateArrays, plain_tuples
 
+from .longitudinal_motion import travel_m
 from .railcar import N_DOF, WHEEL_DOFS, gravity_load, railcar_matrices
 from .vehicle_scenario import VehicleParameters
 
@@ -54,7 +55,8 @@ class VehicleModel:
 
     def __init__(self, params: VehicleParameters, beta: float = 0.25, gamma: float = 0.5):
         self.params = params
-        self.speed_mps = params.speed_mps
+        self.speed_mps = params.speed_mps                  # at t = 0
+        self.acceleration_mps2 = params.acceleration_mps2  # constant (longitudinal_motion.py)
         self.wheel_offsets_m = params.wheel_offsets_m()
         self.n_wheels = self.wheel_offsets_m.size
         if params.type == "train":
@@ -106,8 +108,9 @@ class VehicleModel:
         return self.params.damping_Ns_per_m
 
     def wheel_positions_m(self, t: float) -> np.ndarray:
-        """x of every wheel (m) at time t (s)."""
-        return self.params.leading_wheel_start_m + self.wheel_offsets_m + self.speed_mps * t
+        """x of every wheel (m) at time t (s): x_i0 + v0 t + a t^2 / 2 (longitudinal_motion.py)."""
+        return self.params.leading_wheel_start_m + self.wheel_offsets_m + travel_m(self.speed_mps,
+                                                                                    self.acceleration_mps2, t)
 
     # ------------------------------------------------------------------ statics
     def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray:

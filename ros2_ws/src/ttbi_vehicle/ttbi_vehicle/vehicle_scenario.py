@@ -7,11 +7,13 @@ Three kinds of moving subsystem:
   sprung mass benchmark of paper 3.2; the spring is the contact element);
 - ``moving_force``: constant vertical forces (no dynamics), for the closed-form check of the
   bridge model.
-x = 0 is the start of the bridge; the vehicle moves towards +x at constant speed.
+x = 0 is the start of the bridge; the vehicle moves towards +x from its speed at t = 0 with a
+constant acceleration (``acceleration_mps2``, default 0: constant speed; longitudinal_motion.py).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +26,10 @@ VEHICLE_TYPES = ("train", "sprung_mass", "moving_force")
 
 SPEED_RANGE_KMH = (1.0, 600.0)
 """Speeds accepted (km/h): walking pace to beyond the fastest trains."""
+ACCELERATION_RANGE_MPS2 = (-3.0, 3.0)
+"""Longitudinal accelerations accepted (m/s^2; negative: braking): a bound of this project, above the
+service braking and traction of main-line trains (about 1 m/s^2). The speed must also stay at or
+above the lowest speed accepted over the whole run (ttbi_contact.runner.scenario_bounds)."""
 WHEEL_RADIUS_RANGE_M = (0.1, 1.5)
 """Wheel radii accepted (m): the Hertz coefficient's fit and every railway wheel lie inside."""
 MAX_CARS = 20
@@ -51,7 +57,7 @@ _CAR_KEYS = {
 @dataclass(frozen=True)
 class VehicleParameters:
     type: str
-    speed_mps: float
+    speed_mps: float                      # at t = 0
     leading_wheel_start_m: float          # x of the leading wheel at t = 0
     wheel_radius_m: float | None          # None: point follower (no wheel geometry)
     # train
@@ -64,6 +70,8 @@ class VehicleParameters:
     damping_Ns_per_m: float = 0.0
     # moving force
     force_N: float = 0.0
+    # every type: the constant longitudinal acceleration (m/s^2, < 0 braking; longitudinal_motion.py)
+    acceleration_mps2: float = 0.0
 
     def wheel_offsets_m(self) -> np.ndarray:
         """Every wheel's position relative to the leading wheel (m, <= 0)."""
@@ -85,11 +93,22 @@ def _speed(sec: dict, path: str) -> float:
 
 
 def parse_vehicle(scenario: dict) -> VehicleParameters:
-    """Validate the ``vehicle`` section."""
+    """Validate the ``vehicle`` section: the vehicle of its type, and the acceleration common to
+    every type (within ACCELERATION_RANGE_MPS2; whether the speed stays positive over the run is
+    checked with the run, ttbi_contact.runner.scenario_bounds.check_vehicle_motion)."""
+    params = _parse_vehicle_of_type(scenario)
+    lo, hi = ACCELERATION_RANGE_MPS2
+    acceleration = get_number(get_section(scenario, "vehicle"), "acceleration_mps2", "vehicle", 0.0,
+                              minimum=lo, maximum=hi)
+    return dataclasses.replace(params, acceleration_mps2=acceleration) if acceleration != 0.0 else params
+
+
+def _parse_vehicle_of_type(scenario: dict) -> VehicleParameters:
+    """The ``vehicle`` section's keys of its type (the acceleration aside)."""
     sec = get_section(scenario, "vehicle")
     p = "vehicle"
     vtype = get_choice(sec, "type", p, VEHICLE_TYPES)
-    common = ["type", "speed_kmh", "speed_mps", "leading_wheel_start_m", "source"]
+    common = ["type", "speed_kmh", "speed_mps", "acceleration_mps2", "leading_wheel_start_m", "source"]
     if vtype == "train":
         check_keys(sec, p, common + ["wheel_radius_m", "number_of_cars", "gap_between_cars_m", "car"],
                    required=["car"])

@@ -160,8 +160,9 @@ class ContactLaw(NamedTuple):
 class ContactInputs(NamedTuple):
     """What the compiled step takes from the vehicle's kinematics and the contact, fixed for a run."""
 
-    wheel_x0_m: np.ndarray          # x of every wheel at t = 0 (m); wheel x = x0 + speed t
-    speed_mps: float                # the vehicle's speed (m/s)
+    wheel_x0_m: np.ndarray          # x of every wheel at t = 0 (m); wheel x = x0 + v0 t + a t^2 / 2
+    speed_mps: float                # the vehicle's speed at t = 0, v0 (m/s)
+    acceleration_mps2: float        # its constant acceleration, a (m/s^2; ttbi_vehicle.longitudinal_motion)
     zones: ZoneRules
     profile: ProfileTables
     law: ContactLaw

@@ -149,6 +149,10 @@ def format_summary(s: dict) -> str:
     lines = [f"scenario {s['scenario']}: {'complete' if s['complete'] else 'INCOMPLETE'}, "
              f"{s['simulated_time_s']:.4f} s simulated in {s['wall_time_s']:.2f} s wall, {s['steps']} steps "
              f"({s['fine_steps']} fine), mean iterations {s['mean_iterations']:.2f}"]
+    if s.get("vehicle_acceleration_mps2"):       # a constant-speed run's report stays as it was
+        lines.append(f"  vehicle speed          {3.6 * s['vehicle_speed_mps']:9.2f} km/h at t = 0, acceleration "
+                     f"{s['vehicle_acceleration_mps2']:+.3f} m/s^2, {3.6 * s['vehicle_speed_end_mps']:.2f} km/h "
+                     "at the end")
     if s["max_wheel_rail_force_N"] is not None:
         lines.append(f"  static wheel load      {s['static_wheel_load_N'] / 1e3:9.2f} kN")
         lines.append(f"  wheel-rail force       max {s['max_wheel_rail_force_N'] / 1e3:9.2f} kN, "

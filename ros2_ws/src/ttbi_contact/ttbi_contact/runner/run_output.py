@@ -15,8 +15,8 @@ simulation result, kept at the solver's own (adaptive) step so that impact peaks
 The bag is what the twin's recorder writes for the same run: every topic offered reliable and
 transient-local (SENSOR_QOS_PROFILE), log times = the wall-clock time the run started plus the
 simulation time of the message (header stamps and /clock stay in simulation time), and
-metadata.yaml custom_data naming the scenario, its bridge frequencies and stations
-(bag_custom_data).
+metadata.yaml custom_data naming the scenario, the vehicle's speed and acceleration, its bridge
+frequencies and stations (bag_custom_data).
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ from ttbi_io.constants import (CLOCK_TOPIC, CLOCK_TYPE, IMU_TYPE, INTERFACE_FORC
                                body_accel_topic, displacement_topic)
 from ttbi_io.sample_messages import (bridge_sample_messages, clock_message, vehicle_sample_messages,
                                      wheel_force_message)
+from ttbi_vehicle.longitudinal_motion import speed_at_mps
 
 from ..assessment.force_filter import max_lowpass_force_N
 from ..assessment.verdict import run_verdict
@@ -203,6 +204,7 @@ class RunRecorder:
             "complete": bool(complete),
             "simulated_time_s": steps["simulated_time_s"],
             "planned_time_s": float(sim.run.duration_s),
+            **_motion_summary(sim.vehicle, steps["simulated_time_s"]),
             "static_wheel_load_N": float(np.mean(static)) if static is not None else None,
             "static_wheel_loads_N": [float(v) for v in static] if static is not None else [],
             **{k: steps[k] for k in ("max_wheel_rail_force_N", "min_wheel_rail_force_N", "contact_loss_steps",
@@ -272,16 +274,29 @@ def _step_figures(a: dict, coarse_step_s: float) -> dict:
             "mean_iterations": float(np.mean(a["iterations"])), "max_iterations": int(np.max(a["iterations"]))}
 
 
+def _motion_summary(vehicle, simulated_time_s: float) -> dict:
+    """The vehicle's motion along the track (ttbi_vehicle.longitudinal_motion): its speed at t = 0
+    (m/s), its constant acceleration (m/s^2, < 0 braking) and its speed at the end of the
+    simulated time (m/s)."""
+    return {"vehicle_speed_mps": float(vehicle.speed_mps),
+            "vehicle_acceleration_mps2": float(vehicle.acceleration_mps2),
+            "vehicle_speed_end_mps": float(speed_at_mps(vehicle.speed_mps, vehicle.acceleration_mps2,
+                                                        simulated_time_s))}
+
+
 def bag_custom_data(sim) -> dict:
     """What a bag of this run says about itself (metadata.yaml custom_data): scenario name and
-    SHA-256, bare bridge periods (s) and loaded bridge frequencies (Hz) as in summary.json, the
-    sensor stations' positions along the bridge (m), the bridge length (m), the RSSI positions
-    (m) and the track's weight on the bridge (N; null without ballasted track), so that the
-    analysis can say where a sensor is, mark the RSSI and split the interface force."""
+    SHA-256, the vehicle's speed at t = 0 (m/s) and constant acceleration (m/s^2), bare bridge
+    periods (s) and loaded bridge frequencies (Hz) as in summary.json, the sensor stations'
+    positions along the bridge (m), the bridge length (m), the RSSI positions (m) and the track's
+    weight on the bridge (N; null without ballasted track), so that the analysis can say where a
+    sensor is, where the train was, mark the RSSI and split the interface force."""
     tb = sim.track_bridge
     local = _local_model(tb)
     rssi = ((sim.scenario.get("irregularities") or {}).get("rssi")) or []
     return {"scenario": sim.scenario.get("name", ""), "scenario_sha256": scenario_hash(sim.scenario),
+            "vehicle_speed_mps": float(sim.vehicle.speed_mps),
+            "vehicle_acceleration_mps2": float(sim.vehicle.acceleration_mps2),
             "bridge_periods_s": [float(1.0 / f) for f in tb.bridge_frequencies_Hz[:3]],
             "loaded_bridge_frequencies_Hz": [float(f) for f in local.loaded_bridge_frequencies_Hz(3)],
             "station_x_m": {name: float(x) for name, x in zip(tb.station_names, tb.station_x)},

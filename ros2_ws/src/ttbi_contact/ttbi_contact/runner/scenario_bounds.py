@@ -3,7 +3,8 @@
 Each section's parser checks its own values; these checks need more than one section and
 refuse, with the field to change and the allowed range, a scenario that the models could not
 build or that would not finish: a mesh too large for the dense bridge eigenproblem or the rail
-flexibility table, a run of too many time steps, a detection zone of too many samples. Every
+flexibility table, a run of too many time steps, a detection zone of too many samples, a
+vehicle whose acceleration would take its speed out of the speed range before the run ends. Every
 bound is far above what the bundled scenarios and the paper's studies need (noted at each).
 All of it is arithmetic on the parsed values: no array is sized by the scenario here.
 """
@@ -13,6 +14,8 @@ from __future__ import annotations
 import math
 
 from ttbi_common.scenario import ScenarioError
+from ttbi_vehicle.longitudinal_motion import speed_at_mps, travel_time_s
+from ttbi_vehicle.vehicle_scenario import SPEED_RANGE_KMH
 
 from ..mechanics.contact_model import wide_zone_half_width_m
 
@@ -207,6 +210,61 @@ def _check_beams(track, bridge) -> None:
                             f"must be in [0, {TRACK_SPRING_RANGE_N_PER_M[1]:g}] N/m")
 
 
+def _speed_range_mps() -> tuple:
+    """The speeds accepted (m/s): ttbi_vehicle.vehicle_scenario.SPEED_RANGE_KMH."""
+    return SPEED_RANGE_KMH[0] / 3.6, SPEED_RANGE_KMH[1] / 3.6
+
+
+def _acceleration_refused(vehicle_p, how: str, bound_mps2: float) -> ScenarioError:
+    """The error of an acceleration that takes the speed out of the speed range over the run; the
+    bound (m/s^2) shown rounded to 1e-4 towards the accepted side."""
+    a = vehicle_p.acceleration_mps2
+    side, shown = (("least", math.ceil(bound_mps2 * 1e4) / 1e4) if a < 0 else
+                   ("most", math.floor(bound_mps2 * 1e4) / 1e4))
+    lo, hi = SPEED_RANGE_KMH
+    return ScenarioError("vehicle.acceleration_mps2", a,
+                         f"from {3.6 * vehicle_p.speed_mps:g} km/h the speed would {how}; it must stay within "
+                         f"[{lo:g}, {hi:g}] km/h over the whole run: at {side} {shown:g} m/s^2 here")
+
+
+def passing_time_s(vehicle_p, distance_m: float) -> float:
+    """The time (s) the vehicle takes to travel ``distance_m`` (m) from t = 0 with its speed and
+    acceleration (ttbi_vehicle.longitudinal_motion.travel_time_s): the length of a run without
+    run.duration_s, until the last wheel is run.end_gap_m past the bridge. Refused, naming
+    vehicle.acceleration_mps2, when the speed would leave the speed range on the way: at the end
+    of the distance v^2 = v0^2 + 2 a d, which must lie between the squares of its ends."""
+    v0, a = vehicle_p.speed_mps, vehicle_p.acceleration_mps2
+    if a != 0.0:
+        lo, hi = _speed_range_mps()
+        end_squared = v0 * v0 + 2.0 * a * distance_m
+        if end_squared < lo * lo:
+            raise _acceleration_refused(vehicle_p, f"fall below {SPEED_RANGE_KMH[0]:g} km/h before the last wheel is "
+                                        f"run.end_gap_m past the bridge ({distance_m:g} m on)",
+                                        (lo * lo - v0 * v0) / (2.0 * distance_m))
+        if end_squared > hi * hi:
+            raise _acceleration_refused(vehicle_p, f"rise above {SPEED_RANGE_KMH[1]:g} km/h before the last wheel is "
+                                        f"run.end_gap_m past the bridge ({distance_m:g} m on)",
+                                        (hi * hi - v0 * v0) / (2.0 * distance_m))
+    return travel_time_s(v0, a, distance_m)
+
+
+def check_vehicle_motion(vehicle_p, duration_s: float) -> None:
+    """The speed at the end of a run of run.duration_s (s), v0 + a T, within the speed range
+    (ttbi_vehicle.vehicle_scenario.SPEED_RANGE_KMH), so that the vehicle keeps moving forward over
+    the whole run; refused naming vehicle.acceleration_mps2 with the acceleration allowed."""
+    v0, a = vehicle_p.speed_mps, vehicle_p.acceleration_mps2
+    if a == 0.0:
+        return
+    lo, hi = _speed_range_mps()
+    end = speed_at_mps(v0, a, duration_s)
+    if end < lo:
+        raise _acceleration_refused(vehicle_p, f"fall to {3.6 * end:.4g} km/h by the end of the run "
+                                    f"(run.duration_s = {duration_s:g} s)", (lo - v0) / duration_s)
+    if end > hi:
+        raise _acceleration_refused(vehicle_p, f"rise to {3.6 * end:.4g} km/h by the end of the run "
+                                    f"(run.duration_s = {duration_s:g} s)", (hi - v0) / duration_s)
+
+
 def check_run_size(vehicle_p, solver, duration_s: float, rssi: list, wide_half_width_m: float) -> int:
     """The number of time steps (an upper bound counting every wheel's fine-step windows
     separately) within MAX_STEPS and, times the wheels, within MAX_WHEEL_STEPS; returns it."""
@@ -222,7 +280,9 @@ def check_run_size(vehicle_p, solver, duration_s: float, rssi: list, wide_half_w
         raise ScenarioError("run.duration_s", duration_s, f"the run has {n_coarse} coarse steps of {coarse:g} s; "
                             + limit)
     n_fine = round(coarse / solver.fine_step_s)
-    travel = vehicle_p.speed_mps * coarse
+    # the least a wheel travels in a coarse step: at the run's lowest speed (at its start or its end)
+    slowest = min(vehicle_p.speed_mps, speed_at_mps(vehicle_p.speed_mps, vehicle_p.acceleration_mps2, duration_s))
+    travel = slowest * coarse
     n_wheels = len(vehicle_p.wheel_offsets_m())
     fine_intervals = 0
     for r in rssi:

@@ -21,6 +21,7 @@ from ttbi_bridge.rail_interface import HANDOVER_LENGTH_M
 from ttbi_bridge.track_bridge_model import TrackBridgeModel
 from ttbi_bridge.track_bridge_scenario import parse_bridge, parse_sensors, parse_track
 from ttbi_common.scenario import ScenarioError, check_keys, get_number, get_section, load_scenario_file
+from ttbi_vehicle.longitudinal_motion import travel_m
 from ttbi_vehicle.vehicle_model import VehicleModel
 from ttbi_vehicle.vehicle_scenario import parse_vehicle
 
@@ -29,7 +30,8 @@ from ..mechanics.irregularity import rail_profile_from_scenario
 from ..solver.schedule import StepSchedule, step_schedule
 from ..solver.step_adequacy import check_contact_steps
 from ..solver.stm import SolverParameters, StaggeredTimeMarching, parse_solver
-from .scenario_bounds import check_model_size, check_run_size, check_text_fields, check_zone_size
+from .scenario_bounds import (check_model_size, check_run_size, check_text_fields, check_vehicle_motion,
+                              check_zone_size, passing_time_s)
 
 TOP_LEVEL_KEYS = ("name", "description", "vehicle", "track", "bridge", "sensors", "irregularities", "contact",
                   "solver", "run")
@@ -138,8 +140,14 @@ def _checked_parts(scenario: dict) -> tuple:
     check_keys(run_sec, "run", ["end_gap_m", "duration_s"])
     end_gap = get_number(run_sec, "end_gap_m", "run", 2.0 if vehicle_p.type == "train" else 0.0,
                          non_negative=True)
-    t_pass = (L + end_gap - (x0 + offsets[-1])) / vehicle_p.speed_mps
-    duration = get_number(run_sec, "duration_s", "run", t_pass, positive=True)
+    # The default run lasts until the last wheel is end_gap past the bridge, as the vehicle moves
+    # (with its acceleration); its speed stays within the speed range over the run either way.
+    if "duration_s" in run_sec:
+        duration = get_number(run_sec, "duration_s", "run", positive=True)
+        check_vehicle_motion(vehicle_p, duration)
+    else:
+        duration = get_number(run_sec, "duration_s", "run", passing_time_s(vehicle_p, L + end_gap - (x0 + offsets[-1])),
+                              positive=True)
 
     # Step sizes must put a sample instant on every coarse-step boundary that needs one.
     period = 1.0 / sensors_p.sample_rate_Hz
@@ -152,7 +160,7 @@ def _checked_parts(scenario: dict) -> tuple:
     if track_p.model == "ballasted":
         # The rail profile runs wherever a wheel goes, on the modelled track or beyond it.
         modelled = (-track_p.approach_length_m, L + track_p.exit_length_m)
-        first_wheel_end = x0 + vehicle_p.speed_mps * duration
+        first_wheel_end = x0 + travel_m(vehicle_p.speed_mps, vehicle_p.acceleration_mps2, duration)
         last_wheel_start = x0 + offsets[-1]
         rail_start, rail_end = min(modelled[0], last_wheel_start), max(modelled[1], first_wheel_end)
         fully = (modelled[0] + HANDOVER_LENGTH_M, modelled[1] - HANDOVER_LENGTH_M)

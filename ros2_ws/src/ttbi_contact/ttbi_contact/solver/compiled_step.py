@@ -59,8 +59,8 @@ def compiled_step(vehicle, vehicle_state, track, track_state, dt, t_next, contac
     ``vehicle`` and ``track`` are the subsystems' kernel inputs for this dt
     (ttbi_vehicle.vehicle_model.VehicleKernelInputs, ttbi_bridge.track_bridge_model.TrackKernelInputs),
     the states their committed (u, v, a) (ttbi_common.newmark.StateArrays). ``contact``
-    (kernel_packs.ContactInputs) holds the wheels' kinematics (x = x0 + speed t, m, m/s:
-    VehicleModel.wheel_positions_m), the zone rules, the rail profile and the contact law. The
+    (kernel_packs.ContactInputs) holds the wheels' kinematics (x = x0 + v0 t + a t^2 / 2, m, m/s,
+    m/s^2: VehicleModel.wheel_positions_m), the zone rules, the rail profile and the contact law. The
     iteration starts from the predicted wheel forces (N, StaggeredTimeMarching._predicted_forces)
     at the last step's contact points carried along with their wheels
     (kernel_packs.ContactPoints), and stops as ``controls`` (kernel_packs.IterationControls)
@@ -89,8 +89,10 @@ def _prepare(track_line, rail_flexibility, rail_position, foundation, t_next, co
     """Steps 0-2 of the module doc: wheel positions, zones and irregularity, the rail interface
     and its predictor loads, G, the foundation's H. Returns (failed: 0 or OUTSIDE_INTERFACE or
     NOT_RAIL_DOFS, zones, irregularity, interface, b_pred, G, H, band: foundation_flexibility's, wheel_x)."""
-    # 0. Wheel positions, detection zones and the irregularity at their samples.
-    wheel_x = contact.wheel_x0_m + contact.speed_mps * t_next
+    # 0. Wheel positions, detection zones and the irregularity at their samples. The positions as
+    # VehicleModel.wheel_positions_m computes them (ttbi_vehicle.longitudinal_motion.travel_m, the
+    # same operations in the same order, so both give the same bits).
+    wheel_x = contact.wheel_x0_m + (contact.speed_mps * t_next + 0.5 * contact.acceleration_mps2 * t_next * t_next)
     zones = zone_tables(wheel_x, contact.zones)
     samples = zones.samples_m
     irregularity = np.empty(samples.size)

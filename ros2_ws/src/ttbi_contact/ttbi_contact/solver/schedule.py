@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ttbi_vehicle.longitudinal_motion import travel_m
+
 NO_SAMPLE = np.nan      # sample_t_s of a step that does not end at a sensor sample instant
 
 
@@ -42,19 +44,23 @@ class StepSchedule:
 
 def fine_coarse_intervals(wheel_x0_m: np.ndarray, speed_mps: float, rssi_extents_m: np.ndarray,
                           window_before_m: float, window_after_m: float, zone_half_width_m: float,
-                          coarse_step_s: float, n_coarse: int) -> np.ndarray:
+                          coarse_step_s: float, n_coarse: int, acceleration_mps2: float = 0.0) -> np.ndarray:
     """For each coarse step c (t from c dt_c to (c + 1) dt_c), whether any wheel is inside an
     RSSI's fine-step window during it, so that it is split into fine steps (paper 3.1).
 
     ``rssi_extents_m``: (start, end) of each RSSI (m); the window before one grows by the half
-    width of a wide detection zone, ``zone_half_width_m``. All wheels move at one speed, so their positions at the
-    coarse-step boundaries are x_w(0) + v t: one array operation before the run.
+    width of a wide detection zone, ``zone_half_width_m``. All wheels move alike, from the speed
+    ``speed_mps`` (m/s) at t = 0 with the constant acceleration ``acceleration_mps2`` (m/s^2), so
+    their positions at the coarse-step boundaries are x_w(0) + v0 t + a t^2 / 2
+    (ttbi_vehicle.longitudinal_motion): one array operation before the run. The speed stays
+    positive over the run (ttbi_contact.runner.scenario_bounds.check_vehicle_motion), so the
+    positions grow with t and a wheel's window is where it actually arrives, however it brakes.
     """
     rssi = np.asarray(rssi_extents_m, dtype=float).reshape(-1, 2)
     if rssi.size == 0 or n_coarse <= 0:
         return np.zeros(max(n_coarse, 0), dtype=bool)
     boundaries_s = coarse_step_s * np.arange(n_coarse + 1)
-    x = np.asarray(wheel_x0_m, dtype=float)[None, :] + speed_mps * boundaries_s[:, None]
+    x = np.asarray(wheel_x0_m, dtype=float)[None, :] + travel_m(speed_mps, acceleration_mps2, boundaries_s[:, None])
     lo = rssi[:, 0] - window_before_m - zone_half_width_m
     hi = rssi[:, 1] + window_after_m
     # Wheel positions grow with t: a wheel is in a window during [t0, t1] if x(t1) >= lo and x(t0) <= hi.
@@ -64,7 +70,7 @@ def fine_coarse_intervals(wheel_x0_m: np.ndarray, speed_mps: float, rssi_extents
 
 def step_schedule(vehicle, contact, solver, duration_s: float, sample_period_s: float) -> StepSchedule:
     """The schedule of a run of ``duration_s`` (s): ``vehicle`` gives the wheel positions at
-    t = 0 and the speed, ``contact`` the RSSI extents and the wide zones' half width,
+    t = 0, the speed at t = 0 and the acceleration, ``contact`` the RSSI extents and the wide zones' half width,
     ``solver`` (stm.SolverParameters) the step sizes and fine windows."""
     coarse = solver.coarse_step_s
     n_fine = int(round(coarse / solver.fine_step_s))
@@ -72,7 +78,7 @@ def step_schedule(vehicle, contact, solver, duration_s: float, sample_period_s: 
     per_sample = int(round(sample_period_s / coarse))
     fine = fine_coarse_intervals(vehicle.wheel_positions_m(0.0), vehicle.speed_mps, contact.rssi_extents,
                                  solver.fine_window_before_m, solver.fine_window_after_m, contact.wide_half_width_m,
-                                 coarse, n_coarse)
+                                 coarse, n_coarse, vehicle.acceleration_mps2)
     t, dt, checkpoint, sample = [], [], [], []
     for c in range(n_coarse):
         sub = n_fine if fine[c] else 1

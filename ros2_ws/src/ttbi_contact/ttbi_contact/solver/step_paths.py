@@ -188,7 +188,7 @@ class SplitCompiledPath(MethodPath):
     def __init__(self, vehicle: VehicleSubsystem, track: TrackBridgeSubsystem, contact, profile):
         super().__init__(vehicle, track, contact, profile)
         self._contact_arguments = plain_tuples(ContactInputs(
-            vehicle.wheel_positions_m(0.0), vehicle.speed_mps, contact.zone_inputs,
+            vehicle.wheel_positions_m(0.0), vehicle.speed_mps, vehicle.acceleration_mps2, contact.zone_inputs,
             ProfileTables(*profile.kernel_tables()), contact.kernel_law))
         self._law = plain_tuples(contact.kernel_law)
         self._by_dt = {}         # dt -> _FixedFacts
@@ -253,8 +253,8 @@ class CompiledPath:
         if self._contact_arguments is None:
             c = self.contact
             self._contact_arguments = plain_tuples(ContactInputs(
-                self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, c.zone_inputs,
-                ProfileTables(*self.profile.kernel_tables()), c.kernel_law))
+                self.vehicle.wheel_positions_m(0.0), self.vehicle.speed_mps, self.vehicle.acceleration_mps2,
+                c.zone_inputs, ProfileTables(*self.profile.kernel_tables()), c.kernel_law))
         return self._contact_arguments
 
     def iterate(self, step: int, t_next: float, dt: float, forces, points: ContactPoints,

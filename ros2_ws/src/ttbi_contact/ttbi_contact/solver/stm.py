@@ -62,6 +62,7 @@ from typing import Callable, Iterable, Protocol
 import numpy as np
 
 from ttbi_common.newmark import newmark_parameters
+from ttbi_vehicle.longitudinal_motion import step_travel_m, travel_time_s
 from ttbi_common.scenario import ScenarioError, check_keys, get_choice, get_int, get_list, get_number, get_section
 
 from ..mechanics.contact_model import ContactState, WheelRailContact
@@ -211,7 +212,7 @@ class StaggeredTimeMarching:
         """
         t0 = self.schedule.start_t_s if t0 is None else float(t0)
         moving = self.solver.initial_state == "moving" and self.vehicle.speed_mps > 0
-        delta_t = 1.0e-3 / self.vehicle.speed_mps if moving else None
+        delta_t = travel_time_s(self.vehicle.speed_mps, self.vehicle.acceleration_mps2, 1.0e-3) if moving else None
         state, y_w, loads = self._static_equilibrium(t0)
         if delta_t is not None:
             state1, y_w1, _ = self._static_equilibrium(t0 + delta_t)
@@ -312,9 +313,10 @@ class StaggeredTimeMarching:
         """Converged step number ``step`` of size dt (s) to t_next (s); returns (ContactState, iterations)."""
         tol = self.solver.tolerance * self.force_scale_N
         forces = self._predicted_forces(dt)
-        # Contact points of the previous step, carried along with their wheels (one speed).
+        # Contact points of the previous step, carried along with their wheels (all wheels move alike).
         last = self.state
-        points = ContactPoints(last.point_x_m + self.vehicle.speed_mps * dt, last.point_wheel, last.shares())
+        shift = step_travel_m(self.vehicle.speed_mps, self.vehicle.acceleration_mps2, self.t, dt)
+        points = ContactPoints(last.point_x_m + shift, last.point_wheel, last.shares())
         controls = self._controls
         if controls is None or controls.tolerance_N != tol:
             controls = self._controls = IterationControls(tol, self.solver.max_iterations, NEWTON_SWEEPS)
