@@ -92,6 +92,20 @@ def test_compiled_step_equals_the_method_step_through_the_rssi():
     assert lost > 0, "no wheel lost contact in the comparison (the RSSI was not reached)"
 
 
+def test_compiled_step_equals_the_method_step_for_a_braking_train():
+    """The default scenario braking at 3 m/s^2 (vehicle.acceleration_mps2) through the RSSI: the
+    compiled step's wheel positions (x0 + v0 t + a t^2 / 2 in the kernel) are the vehicle model's,
+    and the contact with them, both ways."""
+    data = load_scenario_file(resolve_scenario(None))
+    data["vehicle"]["acceleration_mps2"] = -3.0
+    fine_steps = 0
+    for step, dt, sa, sb, (state_a, it_a), (state_b, it_b) in _march_both(data, 330):
+        _assert_same_step(step, sa, sb, state_a, it_a, state_b, it_b)
+        fine_steps += dt < sa.solver.coarse_step_s
+    assert fine_steps >= 100, "the comparison did not reach the fine steps over the RSSI"
+    assert sa.vehicle.acceleration_mps2 == -3.0
+
+
 @pytest.mark.parametrize("contact", [{"law": "linearised_hertz"}, {"search": "rigid_wheel_path"}])
 def test_compiled_step_equals_the_method_step_for_the_ablation_options(contact):
     """The contact-model ablation's law and search (tests/test_contact_ablation.py) through

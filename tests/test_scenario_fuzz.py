@@ -107,8 +107,8 @@ def _mutate_physics(rng: random.Random, scenario: dict) -> dict:
     elif choice == 3:
         s.setdefault("sensors", {})["stations"] = [rng.uniform(-5, 30) for _ in range(rng.choice([1, 3, 200, 2000]))]
     elif choice == 4:
-        s["vehicle"][rng.choice(["speed_kmh", "number_of_cars", "wheel_radius_m"])] = rng.choice(
-            [1e-6, 0.5, 1e9, 10 ** 9, 1e300, 25, 700])
+        s["vehicle"][rng.choice(["speed_kmh", "number_of_cars", "wheel_radius_m", "acceleration_mps2"])] = rng.choice(
+            [1e-6, 0.5, 1e9, 10 ** 9, 1e300, 25, 700, -2.9])
     elif choice == 5:
         s.setdefault("bridge", {})[rng.choice(["length_m", "max_element_length_m"])] = rng.choice(
             [1e5, 1e-3, 0.01, 150.0, 1e300])
@@ -312,3 +312,31 @@ def test_every_ranged_bridge_and_track_number_builds_at_its_bounds_and_is_refuse
     print(f"\n{name}: {len(rows)} ranged fields, {built} bound values built and stepped; refused by another "
           f"check: {refused_otherwise}")
     assert len(refused_otherwise) <= 1 and built == 2 * len(rows) - len(refused_otherwise), refused_otherwise
+
+
+@pytest.mark.parametrize("name", RANGED_SCENARIOS)
+def test_the_acceleration_builds_at_its_bounds_and_is_refused_beyond(name):
+    """vehicle.acceleration_mps2 (ttbi_vehicle.vehicle_scenario.ACCELERATION_RANGE_MPS2, -3 to 3
+    m/s^2): at each end of its range the scenario builds and steps; beyond either end, and at
+    +/-1e300, it is refused naming that field. At a low speed the braking bound is the speed's
+    (ttbi_contact.runner.scenario_bounds.passing_time_s: the speed stays at or above 1 km/h until
+    the run ends): -3 m/s^2 is refused with the least acceleration allowed, which builds and steps."""
+    from ttbi_vehicle.vehicle_scenario import ACCELERATION_RANGE_MPS2
+    base = load_scenario_file(bundled_scenarios()[name])
+    path = "vehicle.acceleration_mps2"
+    lo, hi = ACCELERATION_RANGE_MPS2
+    for value in (lo, hi):
+        check_scenario(_with(base, path, value))
+        _builds_and_steps(_with(base, path, value))
+    for value in (2.0 * lo, 2.0 * hi, -1e300, 1e300):
+        with pytest.raises(ScenarioError) as err:
+            check_scenario(_with(base, path, value))
+        assert str(err.value).startswith(f"{path}: got") and "must be in [-3, 3] m/s^2" in str(err.value)
+    slow = _with(_with(base, path, lo), "vehicle.speed_kmh", 20.0)
+    with pytest.raises(ScenarioError) as err:
+        check_scenario(slow)
+    message = str(err.value)
+    assert message.startswith(f"{path}: got -3.0; from 20 km/h the speed would fall below 1 km/h"), message
+    least = float(message.split("at least ")[1].split(" m/s^2")[0])
+    assert lo < least < 0.0
+    _builds_and_steps(_with(slow, path, least))

@@ -186,6 +186,30 @@ def test_twin_matches_in_process_runner_for_a_train_longer_than_the_modelled_tra
     assert_parity(out, reference)
 
 
+def test_twin_matches_in_process_runner_bit_for_bit_for_a_braking_train(procs, tmp_path):
+    """The default train braking at 2.5 m/s^2 (vehicle.acceleration_mps2) for 0.25 s, the
+    first bogie over the RSSI: the nodes share the acceleration through the scenario they start
+    with (no step message carries it), and the twin's histories are the in-process run's bit for
+    bit, its summary's speeds too."""
+    sc = load_scenario_file(resolve_scenario(None))
+    sc["vehicle"]["acceleration_mps2"] = -2.5
+    sc["run"] = {"duration_s": 0.25}
+    path = tmp_path / "braking.yaml"
+    path.write_text(yaml.safe_dump(sc))
+    out = tmp_path / "out"
+    nodes = start_twin(procs, path, fresh_domain(), out)
+    assert nodes["coordinator"].wait(timeout=RUN_TIMEOUT_S) == 0, procs.log("coordinator")
+    reference = in_process(path)
+    assert reference.summary["complete"] and reference.summary["fine_steps"] > 0
+    twin = np.load(out / "histories.npz")
+    for key, value in reference.histories.items():
+        assert np.array_equal(twin[key], value), key
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("vehicle_speed_mps", "vehicle_acceleration_mps2", "vehicle_speed_end_mps", "max_wheel_rail_force_N"):
+        assert summary[key] == reference.summary[key], key
+    assert summary["vehicle_acceleration_mps2"] == -2.5
+
+
 # --- 2. sensor topics at an outside subscriber ---------------------------------------------------------
 
 SUBSCRIBER = r"""
