@@ -1,8 +1,10 @@
-"""The twin's lockstep transport (ttbi_io.lockstep, ttbi_twin.lockstep_client): raw fixed-layout bytes over a topic pair per
-node, waited for on a wait set of its own instead of rclpy's executor.
+"""The twin's lockstep transport (ttbi_io.lockstep, ttbi_twin.lockstep_client): the step services' request and
+response messages, serialized by ttbi_io.flat_cdr, over a topic pair per node, waited for on a wait set of its own
+instead of rclpy's executor.
 
 - the rclpy internals it relies on are there (and a missing one is named loudly);
-- the byte layout carries every field of the step services' requests and responses;
+- the CDR layout carries every field of the step services' requests and responses: rclpy deserializes what it
+  encodes and it decodes what rclpy serializes, field for field and bit for bit;
 - a round trip through the wait sets in this process: ping, a call, a service answered from the
   same loop; a request or a reply lost on the (best-effort) topics is sent again and the node
   steps once;
@@ -19,13 +21,15 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from std_msgs.msg import UInt8MultiArray
+from rclpy.serialization import deserialize_message, serialize_message
 
 from ttbi_common.scenario import load_scenario_file
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 from ttbi_io import rclpy_waitset
-from ttbi_io.flat_wire import KIND_CALL, KIND_REPLY, FlatLayout, WireError, frame, unframe
-from ttbi_io.lockstep import LOCKSTEP_QOS, LockstepServer, ignore_message
+from ttbi_io.cdr import CdrError
+from ttbi_io.constants import STEP_MODE_PING
+from ttbi_io.flat_cdr import CdrLayout
+from ttbi_io.lockstep import LOCKSTEP_QOS, LockstepServer, check_step_service, ignore_message, request_number_of
 from ttbi_twin.lockstep_client import ReplyHub, TopicLink
 
 from ros_processes import DomainIds, wait_until
@@ -73,45 +77,64 @@ def _filled(msg_class, rng):
     return msg
 
 
-@pytest.mark.parametrize("msg_class", [VehicleStep.Request, VehicleStep.Response, TrackBridgeStep.Request,
-                                       TrackBridgeStep.Response, Handshake.Request])
-def test_every_field_of_a_step_message_travels_bit_for_bit(msg_class):
-    layout = FlatLayout(msg_class)
+_FLAT_TYPES = [VehicleStep.Request, VehicleStep.Response, TrackBridgeStep.Request, TrackBridgeStep.Response,
+               Handshake.Request, Handshake.Response]
+
+
+def _assert_same_fields(msg_class, got, want):
+    for name, kind in msg_class.get_fields_and_field_types().items():
+        value, expected = getattr(got, name), getattr(want, name)
+        if kind.startswith("sequence"):
+            assert np.asarray(value).tobytes() == bytes(memoryview(expected)), name     # bit for bit
+        else:
+            assert value == expected, name
+
+
+@pytest.mark.parametrize("msg_class", _FLAT_TYPES)
+def test_every_field_of_a_step_message_travels_as_rclpy_serializes_it(msg_class):
+    """Both ways: rclpy's deserialize_message reads what the layout encodes, the layout reads
+    what rclpy's serialize_message writes (whose padding bytes are not zeroed); random lengths
+    0-40, so each sequence starts at every offset modulo 8 that CDR allows."""
+    layout = CdrLayout(msg_class)
     rng = np.random.default_rng(3)
-    for _ in range(20):
+    for _ in range(60):
         msg = _filled(msg_class, rng)
-        data = frame(41, KIND_CALL, layout.encode(msg))
-        number, kind, offset, end = unframe(data)
-        assert (number, kind) == (41, KIND_CALL)
-        got = layout.decode(bytearray(data), offset, end)
-        for name, kind in msg_class.get_fields_and_field_types().items():
-            want = getattr(msg, name)
-            if kind.startswith("sequence"):
-                assert np.array_equal(getattr(got, name), np.asarray(want)), name
-                assert getattr(got, name).tobytes() == bytes(memoryview(want)), name     # bit for bit
-            else:
-                assert getattr(got, name) == want, name
+        assert deserialize_message(layout.encode(msg), msg_class) == msg
+        _assert_same_fields(msg_class, layout.decode(serialize_message(msg)), msg)
+        _assert_same_fields(msg_class, layout.decode(bytearray(layout.encode(msg))), msg)
 
 
 def test_a_new_message_has_the_rosidl_defaults():
-    msg = FlatLayout(TrackBridgeStep.Request).new()
-    assert msg.mode == 0 and msg.step == 0 and msg.dt_s == 0.0 and msg.commit_before is False
+    msg = CdrLayout(TrackBridgeStep.Request).new()
+    assert msg.request_number == 0 and msg.mode == 0 and msg.step == 0 and msg.dt_s == 0.0
+    assert msg.commit_before is False
     assert msg.interface_dofs.dtype == np.uint32 and msg.interface_dofs.size == 0
-    assert FlatLayout(TrackBridgeStep.Response).new().error == ""
+    assert CdrLayout(TrackBridgeStep.Response).new().error == ""
 
 
-def test_bytes_that_are_not_a_frame_of_the_layout_are_refused():
-    layout = FlatLayout(VehicleStep.Request)
+def test_the_step_services_begin_with_the_request_number():
+    for srv in (VehicleStep, TrackBridgeStep):
+        check_step_service(srv)
+        assert srv.Request.MODE_PING == STEP_MODE_PING
+        msg = srv.Request(request_number=2**63 + 5, mode=3)
+        assert request_number_of(serialize_message(msg)) == 2**63 + 5
+    with pytest.raises(TypeError, match="Handshake is not a lockstep step service"):
+        check_step_service(Handshake)
+
+
+def test_bytes_that_are_not_a_message_of_the_layout_are_refused():
+    layout = CdrLayout(VehicleStep.Request)
     msg = layout.new()
     msg.wheel_forces_n = np.ones(12)
-    data = frame(1, KIND_CALL, layout.encode(msg))
-    with pytest.raises(WireError, match="not a lockstep frame"):
-        unframe(b"\x00\x00\x00\x00" + data[4:])            # big-endian CDR
-    with pytest.raises(WireError, match="at least"):
-        unframe(data[:10])
-    _, _, offset, end = unframe(data)
-    with pytest.raises(WireError, match="wheel_forces_n: 12 values do not fit"):
-        layout.decode(data[:end - 8], offset, end - 8)
+    data = layout.encode(msg)
+    with pytest.raises(CdrError, match="not little-endian plain CDR"):
+        layout.decode(b"\x00\x00\x00\x00" + data[4:])            # big-endian CDR
+    with pytest.raises(CdrError, match="the bytes end before"):
+        layout.decode(data[:10])
+    with pytest.raises(CdrError, match="wheel_forces_n: 12 values do not fit"):
+        layout.decode(data[:-60])
+    with pytest.raises(CdrError, match="error: a string of 0 bytes"):
+        CdrLayout(VehicleStep.Response).decode(b"\x00\x01\x00\x00" + bytes(24))
 
 
 # --- a round trip through the wait sets, in this process ----------------------------------------------
@@ -192,42 +215,43 @@ def test_a_call_and_a_service_through_the_wait_sets(contexts):
     assert future.done() and future.result().accepted and answered == ["by hand"]
 
 
-def test_frames_left_after_a_take_keep_the_wait_set_ready(contexts):
-    """What the loops rely on when they take one frame a wait (the nodes) or leave a link that
+def test_messages_left_after_a_take_keep_the_wait_set_ready(contexts):
+    """What the loops rely on when they take one message a wait (the nodes) or leave a link that
     expects nothing alone until the wait (the coordinator): a wait set stays ready while a
-    frame is queued, without a new one arriving."""
+    message is queued, without a new one arriving."""
     server_context, client_context, _ = contexts
     sender = rclpy.create_node("lockstep_level_sender", context=client_context)
     receiver = rclpy.create_node("lockstep_level_receiver", context=server_context)
-    publisher = sender.create_publisher(UInt8MultiArray, "/lockstep_level", LOCKSTEP_QOS)
-    subscription = receiver.create_subscription(UInt8MultiArray, "/lockstep_level", ignore_message,
+    publisher = sender.create_publisher(VehicleStep.Request, "/lockstep_level", LOCKSTEP_QOS)
+    subscription = receiver.create_subscription(VehicleStep.Request, "/lockstep_level", ignore_message,
                                                 LOCKSTEP_QOS, raw=True)
     wait_set = rclpy_waitset.EntityWaitSet(server_context, [subscription])
     wait_until(lambda: publisher.get_subscription_count() and subscription.get_publisher_count(), 120.0,
                "the publisher and the subscription of /lockstep_level to match")
     deadline = time.monotonic() + 120.0
     ready = []
-    while not ready and time.monotonic() < deadline:    # best effort: a frame sent before the match is lost
-        publisher.publish(frame(1, KIND_CALL))
+    while not ready and time.monotonic() < deadline:    # best effort: a message sent before the match is lost
+        publisher.publish(serialize_message(VehicleStep.Request(request_number=1)))
         ready, _ = wait_set.wait(5.0)
     assert ready == [subscription]
     # nothing taken and nothing new: ready again at once, as often as asked
     assert wait_set.wait(60.0)[0] == [subscription] and wait_set.wait(60.0)[0] == [subscription]
     while (data := rclpy_waitset.take_raw(subscription)) is not None:
-        assert unframe(data)[0] == 1
+        assert request_number_of(data) == 1
     assert wait_set.wait(0.2)[0] == []
 
 
 class _LoseFirst:
-    """A publisher's publish that loses the first frame of a kind (as a best-effort topic may)."""
+    """A publisher's publish that loses the first message that ``is_step(data)`` says is part of a
+    step (no ping or its answer), as a best-effort topic may."""
 
-    def __init__(self, publisher, kind):
+    def __init__(self, publisher, is_step):
         self.publish_for_real = publisher.publish
-        self.kind = kind
+        self.is_step = is_step
         self.lost = 0
 
     def __call__(self, data):
-        if not self.lost and unframe(data)[1] == self.kind:
+        if not self.lost and self.is_step(data):
             self.lost += 1
             return
         self.publish_for_real(data)
@@ -242,8 +266,8 @@ def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(contexts):
     client_node = rclpy.create_node("lockstep_loss_client", context=client_context)
     hub = ReplyHub(client_node)
     link = TopicLink(client_node, hub, VehicleStep, "loss_vehicle", "/loss_vehicle/step", "vehicle", 60.0)
-    lose_request = _LoseFirst(link.publisher, KIND_CALL)
-    lose_reply = _LoseFirst(server.publisher, KIND_REPLY)
+    lose_request = _LoseFirst(link.publisher, lambda data: data[12] != STEP_MODE_PING)     # mode: after the number
+    lose_reply = _LoseFirst(server.publisher, lambda data: request_number_of(data) not in link._pings)
     link.publisher.publish = lose_request
     server.publisher.publish = lose_reply
     thread = threading.Thread(target=server.spin, args=(stop.is_set,), daemon=True)
@@ -261,7 +285,8 @@ def test_a_lost_request_or_reply_is_sent_again_and_stepped_once(contexts):
     assert link.resent >= 2 and server.resent >= 1
     assert echo.steps == [1, 2] and echo.after == 2
     # a late copy of an answered request is dropped, not stepped
-    stale = frame(server.last_number - 1, KIND_CALL, link.request_layout.encode(request))
+    request.request_number = server.last_number - 1
+    stale = link.request_layout.encode(request)
     lose_request.publish_for_real(stale)
     request.step = 3
     assert link.call(request).ok

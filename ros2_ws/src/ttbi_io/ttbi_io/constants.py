@@ -43,6 +43,14 @@ TTBI_TOPICS_PATTERN = TTBI_TOPIC_PREFIX + "**"
 #: The deck accelerometers, as a topic pattern ('*' within one name level).
 DECK_ACCEL_PATTERN = ACCEL_TOPIC_PREFIX + "*"
 
+#: The waitset transport's request and reply topics, one pair per node (ttbi_io.lockstep): outside
+#: /ttbi, so that the recorder takes them only when asked (the twin's --record-exchange).
+LOCKSTEP_TOPIC_PREFIX = "/ttbi_lockstep/"
+LOCKSTEP_TOPICS_PATTERN = LOCKSTEP_TOPIC_PREFIX + "**"
+#: The step services' MODE_PING (VehicleStep.srv, TrackBridgeStep.srv; ttbi_io.lockstep checks
+#: that both have it).
+STEP_MODE_PING = 4
+
 VEHICLE_STEP_SERVICE = "/ttbi/vehicle/step"
 VEHICLE_HANDSHAKE_SERVICE = "/ttbi/vehicle/handshake"
 TRACK_BRIDGE_STEP_SERVICE = "/ttbi/track_bridge/step"

@@ -16,7 +16,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.event_handler import PublisherEventCallbacks
 from ttbi_common.scenario import ScenarioError, load_scenario_file, scenario_hash
 
-from .constants import sensor_qos, service_qos
+from .constants import STEP_MODE_PING, sensor_qos, service_qos
 
 # Sensor and result topics: reliable and transient-local, keep-last constants.SENSOR_QOS_DEPTH
 # (about 2 s of the twin's densest output). Volatile subscribers match too (no history).
@@ -119,9 +119,13 @@ def answer_handshake(node, scenario_sha256: str, request, response):
 
 def guarded_step(node, label: str, step, request, response):
     """Run ``step(request, response)``; any failure becomes ok = False with a message naming
-    the node, the step and the mode, which the coordinator reports when it stops the run."""
+    the node, the step and the mode, which the coordinator reports when it stops the run. The
+    response carries the request's request_number; a ping (mode STEP_MODE_PING) is answered ok
+    without a step."""
+    response.request_number = request.request_number
     try:
-        step(request, response)
+        if request.mode != STEP_MODE_PING:
+            step(request, response)
         response.ok = True
     except Exception as exc:
         response.ok = False

@@ -2,7 +2,7 @@
 
     python -m ttbi_twin.coordinator_node --ros-args -p scenario:=/path/to/scenario.yaml \\
         [-p output:=DIR] [-p pace:=0.0] [-p peer_timeout_s:=300.0] [-p call_timeout_s:=5.0] \\
-        [-p transport:=waitset|executor] [-p wheel_forces:=sample|step]
+        [-p transport:=waitset|executor] [-p record_exchange:=false] [-p wheel_forces:=sample|step]
 
 Loads and runs its own kernels once (throw_away_split_steps), waits for the vehicle and
 track-bridge nodes (any start order; each answers the handshake only after running its own
@@ -10,9 +10,11 @@ kernels once, which on a busy machine can take minutes: hence the generous peer_
 and checks with the handshake that they run the same scenario; then runs the same time loop as
 the in-process runner (ttbi_contact.runner.in_process.run_simulation) with the subsystems behind ROS 2
 (ttbi_twin.ros_proxies), owning the clock. ``transport`` (ttbi_io.lockstep): waitset (default),
-the step requests as raw bytes over the lockstep topics, waited for without rclpy's executor;
-executor, the step services through rclpy's executor (the handshake goes over the handshake
-services either way). Publishes /clock and the wheel-rail forces
+the step services' request and response messages over the lockstep topics, waited for without
+rclpy's executor; executor, the step services through rclpy's executor (the handshake goes over
+the handshake services either way). ``record_exchange`` (waitset only; every node of the twin
+takes the same): the lockstep topics reliable and transient-local for a recorder, and the
+summary's ``exchange`` says what was sent and received (ttbi_twin.lockstep_client.ExchangeDigest). Publishes /clock and the wheel-rail forces
 (/ttbi/contact/wheel_rail_force) at every sensor sample (``wheel_forces`` sample, default), or
 the forces at every committed step (``wheel_forces`` step, as the in-process bag has them: one
 more message a step to encode and send, on the critical path). ``pace`` 0 runs as fast as
@@ -51,7 +53,7 @@ from ttbi_contact.solver.step_paths import STEP_SPLIT
 from ttbi_interfaces.msg import WheelRailForces
 from ttbi_interfaces.srv import Handshake, TrackBridgeStep, VehicleStep
 
-from ttbi_io.lockstep import TRANSPORT_WAITSET, declare_transport
+from ttbi_io.lockstep import TRANSPORT_WAITSET, declare_record_exchange, declare_transport
 from .lockstep_client import ReplyHub, TopicLink
 from .ros_proxies import LockstepExchange, PeerLost, ServiceLink, TrackBridgeProxy, VehicleProxy
 
@@ -79,6 +81,10 @@ class CoordinatorNode(Node):
         self.peer_timeout_s = self._number_parameter("peer_timeout_s", PEER_TIMEOUT_S)
         self.call_timeout_s = self._number_parameter("call_timeout_s", 5.0)
         self.transport = declare_transport(self)
+        self.record_exchange = declare_record_exchange(self)
+        if self.record_exchange and self.transport != TRANSPORT_WAITSET:
+            raise ScenarioError("record_exchange", True, "records the lockstep topics of transport waitset; "
+                                f"transport {self.transport} has none")
         self.forces_every_step = self._choice_parameter("wheel_forces", WHEEL_FORCE_RATES) == "step"
         self.output = self.get_parameter("output").value
         path = self.get_parameter("scenario").value
@@ -92,6 +98,7 @@ class CoordinatorNode(Node):
         self.force_pub = create_sensor_publisher(self, WheelRailForces, WHEEL_FORCE_TOPIC)
         self.wall0 = None
         self.hub = None                     # the lockstep transport's ReplyHub, once connected
+        self.links = {}                     # and its TopicLinks by node
 
     def _number_parameter(self, name: str, default: float, positive: bool = True) -> float:
         """A number of seconds (or a factor) given as an integer or a float (``:=300`` or
@@ -118,9 +125,9 @@ class CoordinatorNode(Node):
         if self.transport == TRANSPORT_WAITSET:
             hub = ReplyHub(self)
             vehicle_link = TopicLink(self, hub, VehicleStep, "vehicle", VEHICLE_STEP_SERVICE, "vehicle",
-                                     self.call_timeout_s)
+                                     self.call_timeout_s, self.record_exchange)
             track_link = TopicLink(self, hub, TrackBridgeStep, "track_bridge", TRACK_BRIDGE_STEP_SERVICE,
-                                   "track-bridge", self.call_timeout_s)
+                                   "track-bridge", self.call_timeout_s, self.record_exchange)
         else:
             vehicle_link = ServiceLink(self, executor, VehicleStep, VEHICLE_STEP_SERVICE, "vehicle",
                                        self.call_timeout_s)
@@ -142,6 +149,7 @@ class CoordinatorNode(Node):
                     executor.spin_once(timeout_sec=0.05)
         if self.transport == TRANSPORT_WAITSET:
             self.hub = hub
+            self.links = {"vehicle": vehicle_link, "track_bridge": track_link}
         sim = self.sim
         sim.vehicle = VehicleProxy(sim.vehicle, vehicle_link, exchange)
         sim.track_bridge = TrackBridgeProxy(sim.track_bridge, track_link, exchange)
@@ -271,6 +279,8 @@ def main(args=None) -> int:
             return 1
         summary = result.summary
         summary["twin"] = True
+        if node.record_exchange:
+            summary["exchange"] = {key: link.digest.summary() for key, link in node.links.items()}
         if out is not None:
             write_summary(out, summary)
         print(format_summary(summary))
