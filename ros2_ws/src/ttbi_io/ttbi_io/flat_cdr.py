@@ -106,6 +106,11 @@ class CdrLayout:
         self._defaults = {name: getattr(defaults, name) for segment in self.segments for name in segment.scalars}
         self._defaults.update({s.name: "" for s in self.segments if s.kind == _STRING})
         self._empty = {name: np.zeros(0, dtype) for name, dtype in self.sequences.items()}
+        # The segments as plain tuples for the loops of encode and decode (attribute look-ups cost).
+        self._plan = [(sg.scalars, sg.kind, sg.name, sg.dtype, sg.itemsize, [(h.pack, after) for h, after in sg.heads])
+                      for sg in self.segments]
+        self._unpack_plan = [(sg.scalars, sg.kind, sg.name, sg.dtype, sg.itemsize,
+                              [(h.unpack_from, h.size) for h, _ in sg.heads]) for sg in self.segments]
 
     def new(self) -> FlatMessage:
         """A message with every field at its default (0, False, "", empty arrays)."""
@@ -119,32 +124,32 @@ class CdrLayout:
         as attributes, a FlatMessage or the rosidl message itself. A value out of its field's
         range is a struct.error."""
         parts = [ENCAPSULATION_HEADER]
+        append = parts.append
         offset = 0                      # modulo 8, from the end of the encapsulation header
-        for segment in self.segments:
-            head, after = segment.heads[offset]
-            values = [getattr(message, name) for name in segment.scalars]
-            kind = segment.kind
+        for scalars, kind, name, dtype, itemsize, heads in self._plan:
+            pack, after = heads[offset]
+            values = [getattr(message, field) for field in scalars]
             if kind == _SEQUENCE:
-                value = getattr(message, segment.name)
-                if type(value) is not np.ndarray or value.dtype != segment.dtype:
-                    value = np.asarray(value, segment.dtype)     # array.array, list: no copy where the type fits
+                value = getattr(message, name)
+                if type(value) is not np.ndarray or value.dtype != dtype:
+                    value = np.asarray(value, dtype)     # array.array, list: no copy where the type fits
                 count = value.size
-                parts.append(head.pack(*values, count))
+                append(pack(*values, count))
                 if count:
-                    pad = -after % segment.itemsize
+                    pad = -after % itemsize
                     if pad:
-                        parts.append(_ZEROS[:pad])
-                    parts.append(value.tobytes())
-                    offset = (after + pad + count * segment.itemsize) & 7
+                        append(_ZEROS[:pad])
+                    append(value.tobytes())
+                    offset = (after + pad + count * itemsize) & 7
                 else:
                     offset = after
             elif kind == _STRING:
-                text = getattr(message, segment.name).encode()
-                parts.append(head.pack(*values, len(text) + 1))
-                parts.append(text + b"\0")
+                text = getattr(message, name).encode()
+                append(pack(*values, len(text) + 1))
+                append(text + b"\0")
                 offset = (after + len(text) + 1) & 7
             else:
-                parts.append(head.pack(*values))
+                append(pack(*values))
         return b"".join(parts)
 
     def decode(self, data) -> FlatMessage:
@@ -158,34 +163,33 @@ class CdrLayout:
         fields = message.__dict__
         size = len(data)
         position = _HEADER_SIZE
-        for segment in self.segments:
-            head, _ = segment.heads[(position - _HEADER_SIZE) & 7]
+        empty = self._empty             # shared by the messages: a field is replaced, never filled
+        for scalars, kind, name, dtype, itemsize, heads in self._unpack_plan:
+            unpack, head_size = heads[(position - _HEADER_SIZE) & 7]
             try:
-                values = head.unpack_from(data, position)
+                values = unpack(data, position)
             except struct.error:
-                what = segment.name or (segment.scalars[-1] if segment.scalars else "end")
-                raise CdrError(f"{self.type_name}: the bytes end before {what}") from None
-            fields.update(zip(segment.scalars, values))
-            position += head.size
-            kind = segment.kind
+                raise CdrError(f"{self.type_name}: the bytes end before {name or scalars[-1]}") from None
+            if scalars:
+                fields.update(zip(scalars, values))
+            position += head_size
             if kind == _SEQUENCE:
                 count = values[-1]
                 if count == 0:
-                    fields[segment.name] = self._empty[segment.name]
+                    fields[name] = empty[name]
                     continue
-                itemsize = segment.itemsize
                 position += -(position - _HEADER_SIZE) % itemsize
                 end = position + count * itemsize
                 if end > size:
-                    raise CdrError(f"{self.type_name}.{segment.name}: {count} values do not fit the message")
-                fields[segment.name] = np.frombuffer(data, segment.dtype, count, position)
+                    raise CdrError(f"{self.type_name}.{name}: {count} values do not fit the message")
+                fields[name] = np.frombuffer(data, dtype, count, position)
                 position = end
             elif kind == _STRING:
                 count = values[-1]
                 end = position + count
                 if count == 0 or end > size:
-                    raise CdrError(f"{self.type_name}.{segment.name}: a string of {count} bytes (with its NUL) "
+                    raise CdrError(f"{self.type_name}.{name}: a string of {count} bytes (with its NUL) "
                                    "does not fit the message")
-                fields[segment.name] = bytes(data[position:end - 1]).decode(errors="replace")
+                fields[name] = bytes(data[position:end - 1]).decode(errors="replace")
                 position = end
         return message
