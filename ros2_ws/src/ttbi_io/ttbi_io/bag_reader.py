@@ -79,7 +79,7 @@ class UnknownTopicError(BagReadError):
 @dataclass
 class TopicInfo:
     name: str
-    type: str                       # 'pkg/msg/Name'
+    type: str                       # 'pkg/msg/Name' (a service's request or response: 'pkg/srv/Name_Request')
     count: int = 0
     schema: str = ""                # ros2msg text (with dependencies)
     schema_encoding: str = ""
@@ -443,7 +443,7 @@ class _Totals:
             return
         schema = schemas.get(rec.schema_id)
         type_name = schema.name if schema is not None else ""
-        if "/" in type_name and "/msg/" not in type_name:
+        if type_name.count("/") == 1:          # 'pkg/Name' (ROS 1 style) -> 'pkg/msg/Name'; 'pkg/srv/...' stays
             pkg, name = type_name.split("/", 1)
             type_name = f"{pkg}/msg/{name}"
         existing = topics.get(rec.topic)

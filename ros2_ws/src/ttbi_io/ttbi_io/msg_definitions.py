@@ -2,8 +2,11 @@
 
 The ``.msg`` files are looked up (see :func:`message_definition_search_path`) in
 ``share/<pkg>/msg/`` of every prefix in ``AMENT_PREFIX_PATH``, under the running interpreter's
-``sys.prefix`` and in the work tree's ``ros2_ws/src/<pkg>/msg/``. Used by ttbi_io.bag (which
-re-exports these names) and the dashboard's Foxglove bridge.
+``sys.prefix`` and in the work tree's ``ros2_ws/src/<pkg>/msg/``. A service's request and
+response are message types too (``pkg/srv/Name_Request``, ``pkg/srv/Name_Response``: the
+twin's lockstep topics carry them): their definition is the part of ``srv/<Name>.srv`` before
+or after its ``---`` line, looked up in the same places. Used by ttbi_io.bag (which re-exports
+these names) and the dashboard's Foxglove bridge.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ _PRIMITIVE_TYPES = frozenset({
 })
 _ROS_NAME = r"[a-zA-Z][a-zA-Z0-9_]*"
 _TYPE_RE = re.compile(rf"^({_ROS_NAME})/(?:(msg)/)?({_ROS_NAME})$")
+_SERVICE_PART_RE = re.compile(rf"^({_ROS_NAME})/srv/({_ROS_NAME})_(Request|Response)$")
+_SERVICE_SEPARATOR_RE = re.compile(r"^---[ \t]*$", re.MULTILINE)
 _MAX_DEPTH = 50
 
 
@@ -44,19 +49,31 @@ class BagError(RuntimeError):
 # --------------------------------------------------------------------------------------------
 
 def _split_type(msg_type: str) -> tuple[str, str]:
-    """'pkg/msg/Name' or 'pkg/Name' -> ('pkg', 'Name')."""
+    """'pkg/msg/Name' or 'pkg/Name' -> ('pkg', 'Name'); 'pkg/srv/Name_Request' -> ('pkg', 'Name_Request')."""
+    service = _SERVICE_PART_RE.match(msg_type.strip())
+    if service:
+        return service.group(1), f"{service.group(2)}_{service.group(3)}"
     match = _TYPE_RE.match(msg_type.strip())
     if not match:
         raise ValueError(
-            f"not a ROS 2 message type name: {msg_type!r} (expected e.g. 'sensor_msgs/msg/Imu')"
+            f"not a ROS 2 message type name: {msg_type!r} (expected e.g. 'sensor_msgs/msg/Imu' or "
+            "'pkg/srv/Name_Request')"
         )
     return match.group(1), match.group(3)
 
 
 def normalize_type_name(msg_type: str) -> str:
-    """'pkg/Name' or 'pkg/msg/Name' -> 'pkg/msg/Name'."""
+    """'pkg/Name' or 'pkg/msg/Name' -> 'pkg/msg/Name'; 'pkg/srv/Name_Request' (or _Response) stays."""
+    if _SERVICE_PART_RE.match(msg_type.strip()):
+        return msg_type.strip()
     pkg, name = _split_type(msg_type)
     return f"{pkg}/msg/{name}"
+
+
+def _service_part(msg_type: str) -> tuple[str, str, str] | None:
+    """('pkg', 'Name', 'Request' or 'Response') of a service's request or response type, else None."""
+    match = _SERVICE_PART_RE.match(msg_type.strip())
+    return match.groups() if match else None
 
 
 def _repo_src_dir() -> Path | None:
@@ -91,13 +108,14 @@ def message_definition_search_path() -> list[Path]:
 _MSG_FILE_CACHE: dict[tuple[str, str, tuple[Path, ...]], Path] = {}
 
 
-def _find_msg_file(pkg: str, name: str, search_path: tuple[Path, ...]) -> Path | None:
-    key = (pkg, name, search_path)
+def _find_msg_file(pkg: str, name: str, search_path: tuple[Path, ...], folder: str = "msg",
+                   suffix: str = ".msg") -> Path | None:
+    key = (pkg, f"{folder}/{name}{suffix}", search_path)
     hit = _MSG_FILE_CACHE.get(key)
     if hit is not None:
         return hit
     for base in search_path:  # misses are not cached: a package may be built meanwhile
-        candidate = base / pkg / "msg" / f"{name}.msg"
+        candidate = base / pkg / folder / f"{name}{suffix}"
         if candidate.is_file():
             _MSG_FILE_CACHE[key] = candidate
             return candidate
@@ -105,17 +123,34 @@ def _find_msg_file(pkg: str, name: str, search_path: tuple[Path, ...]) -> Path |
 
 
 def _msg_file(msg_type: str, root_type: str | None = None) -> Path:
+    """The .msg file of a message type, or the .srv file of a service's request or response."""
+    service = _service_part(msg_type)
     pkg, name = _split_type(msg_type)
+    folder, file_name, suffix = ("srv", service[1], ".srv") if service else ("msg", name, ".msg")
     search_path = tuple(message_definition_search_path())
-    path = _find_msg_file(pkg, name, search_path)
+    path = _find_msg_file(pkg, file_name, search_path, folder, suffix)
     if path is None:
-        where = "\n  ".join(str(d / pkg / "msg") for d in search_path)
+        where = "\n  ".join(str(d / pkg / folder) for d in search_path)
         needed = f" (needed by {root_type})" if root_type and root_type != msg_type else ""
         raise MessageDefinitionNotFoundError(
-            f"no message definition for '{pkg}/msg/{name}'{needed}: {name}.msg not found in\n  "
-            f"{where}\n(is the package installed in the venv, or its prefix in AMENT_PREFIX_PATH?)"
+            f"no message definition for '{normalize_type_name(msg_type)}'{needed}: {file_name}{suffix} not found "
+            f"in\n  {where}\n(is the package installed in the venv, or its prefix in AMENT_PREFIX_PATH?)"
         )
     return path
+
+
+def _definition_text(msg_type: str, path: Path) -> str:
+    """The .msg file's text, or the request or response part of a .srv file."""
+    text = path.read_text(encoding="utf-8")
+    service = _service_part(msg_type)
+    if service is None:
+        return text
+    parts = _SERVICE_SEPARATOR_RE.split(text)
+    if len(parts) != 2:
+        raise MessageDefinitionNotFoundError(f"{path}: a service definition has one '---' line, found "
+                                             f"{len(parts) - 1}")
+    request, response = parts
+    return request.rstrip("\n") + "\n" if service[2] == "Request" else response.lstrip("\n")
 
 
 def _msg_dependencies(text: str, package: str) -> list[str]:
@@ -143,7 +178,7 @@ def find_message_definition(msg_type: str) -> str:
         if depth <= 0:
             raise BagError(f"reached max recursion depth resolving the definition of {root}")
         path = _msg_file(type_name, root)
-        text = path.read_text(encoding="utf-8")
+        text = _definition_text(type_name, path)
         result = text
         for dep in _msg_dependencies(text, _split_type(type_name)[0]):
             key = normalize_type_name(dep)
@@ -182,7 +217,10 @@ def find_type_hash(msg_type: str, definition: str | None = None) -> str:
 
         store = get_typestore(Stores.EMPTY)
         text = definition if definition is not None else find_message_definition(root)
-        store.register(get_types_from_msg(text, root))
+        types = get_types_from_msg(text, root)
+        if _service_part(root):       # rosbags names every type of a .msg text pkg/msg/Name or pkg/srv/msg/Name
+            types = {root if key == root.replace("/srv/", "/srv/msg/") else key: value for key, value in types.items()}
+        store.register(types)
         return store.hash_rihs01(root)
     except Exception:  # noqa: BLE001 - the hash is informative; a bag without one is valid
         return ""
@@ -193,24 +231,28 @@ class MessageTypeError(LookupError):
 
 
 def message_class(type_name: str):
-    """The generated Python class of 'pkg/msg/Name' (or 'pkg/Name'), e.g. sensor_msgs.msg.Imu.
+    """The generated Python class of 'pkg/msg/Name' (or 'pkg/Name'), e.g. sensor_msgs.msg.Imu, or
+    of a service's 'pkg/srv/Name_Request' / '_Response', e.g. ttbi_interfaces.srv.VehicleStep_Request.
 
-    rosidl_runtime_py is not among the Jazzy wheels, so this imports ``pkg.msg`` by name, as
-    rosidl_runtime_py.utilities.get_message does.
+    rosidl_runtime_py is not among the Jazzy wheels, so this imports ``pkg.msg`` (``pkg.srv``)
+    by name, as rosidl_runtime_py.utilities.get_message does.
     """
     parts = type_name.split("/")
-    if len(parts) == 2:
-        pkg, name = parts
+    service = _service_part(type_name)
+    if service:
+        pkg, kind, name = parts
+    elif len(parts) == 2:
+        (pkg, name), kind = parts, "msg"
     elif len(parts) == 3 and parts[1] == "msg":
-        pkg, _, name = parts
+        pkg, kind, name = parts
     else:
         raise MessageTypeError(f"not a message type name: {type_name!r}")
     try:
-        module = importlib.import_module(f"{pkg}.msg")
+        module = importlib.import_module(f"{pkg}.{kind}")
     except ImportError as exc:
-        raise MessageTypeError(f"message type {type_name}: cannot import {pkg}.msg ({exc}); is the package "
+        raise MessageTypeError(f"message type {type_name}: cannot import {pkg}.{kind} ({exc}); is the package "
                                "installed in the venv or built in ros2_ws (source scripts/env.sh)?") from None
     cls = getattr(module, name, None)
     if cls is None:
-        raise MessageTypeError(f"message type {type_name}: {pkg}.msg has no {name}")
+        raise MessageTypeError(f"message type {type_name}: {pkg}.{kind} has no {name}")
     return cls

@@ -2,7 +2,7 @@
 
     python -m ttbi_twin.twin [SCENARIO] [--output DIR] [--domain-id N] [--pace X]
                                 [--peer-timeout S] [--call-timeout S] [--transport waitset|executor]
-                                [--wheel-forces sample|step] [--cpus split|none]
+                                [--wheel-forces sample|step] [--cpus split|none] [--record-exchange]
 
 Starts the vehicle and track-bridge nodes and the coordinator as separate processes (the nodes
 could equally run on other hosts of the same DDS domain: scripts/start_node.sh), waits for
@@ -25,8 +25,10 @@ launcher then runs ttbi_record.repair on it, which rewrites it only if it is dam
 inside the one write of a flush) and says which.
 
 By default it also records every /ttbi topic and /clock into OUTPUT/bag with the recorder
-(ttbi_record; --no-record to skip), and with --dashboard PORT it serves the live
-dashboard (ttbi_dashboard) on http://127.0.0.1:PORT/. Those tools sit above this package, so
+(ttbi_record; --no-record to skip); --record-exchange adds the lockstep topics (the step
+services' requests and replies of the waitset transport, published reliable for the recorder:
+ttbi_io.lockstep), which ttbi_record.exchange reads back. With --dashboard PORT it serves the
+live dashboard (ttbi_dashboard) on http://127.0.0.1:PORT/. Those tools sit above this package, so
 they are started as processes by module name, never imported.
 """
 
@@ -46,7 +48,8 @@ from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_io.bag_metadata import set_bag_custom_data
 from ttbi_contact.runner.simulation import build_simulation, bundled_scenarios, check_scenario, resolve_scenario
 
-from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORTS
+from ttbi_io.constants import CLOCK_TOPIC, LOCKSTEP_TOPICS_PATTERN, TTBI_TOPICS_PATTERN
+from ttbi_io.lockstep import DEFAULT_TRANSPORT, TRANSPORT_WAITSET, TRANSPORTS
 from .cpu_pinning import CPU_PINNINGS, DEFAULT_PINNING, cpu_sets, pin_before_exec
 from .cpu_pinning import describe as describe_cpus
 
@@ -136,7 +139,9 @@ def _start_tools(args, scenario: Path, out: Path, logs: Path, env: dict) -> dict
     tools = {}
     if not args.no_record:
         bag = out / "bag"
-        tools["recorder"] = subprocess.Popen([sys.executable, "-m", RECORDER_MODULE, "--output", str(bag)],
+        topics = [TTBI_TOPICS_PATTERN, CLOCK_TOPIC] + ([LOCKSTEP_TOPICS_PATTERN] if args.record_exchange else [])
+        tools["recorder"] = subprocess.Popen([sys.executable, "-m", RECORDER_MODULE, "--output", str(bag),
+                                              "--topics", *topics],
                                              env=env, stdout=open(logs / "recorder.log", "w"),
                                              stderr=subprocess.STDOUT)
         print(f"twin: recording to {bag}", file=sys.stderr)
@@ -252,7 +257,7 @@ def _parse_args(argv):
                         help="s to wait for the nodes to appear (default 300: on a busy machine a node can take minutes to load its kernels)")
     parser.add_argument("--call-timeout", type=float, default=5.0, help="s before a silent node counts as lost")
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
-                        help="how the lockstep exchange travels: waitset (default; raw bytes over a topic pair per "
+                        help="how the lockstep exchange travels: waitset (default; the step services' messages over a topic pair per "
                              "node, no executor) or executor (the step services through rclpy's executor)")
     parser.add_argument("--cpus", choices=CPU_PINNINGS, default=DEFAULT_PINNING,
                         help="split (default): pin the three processes to cores (ttbi_twin.cpu_pinning: on two cores "
@@ -266,6 +271,9 @@ def _parse_args(argv):
                         help="std of the Gaussian noise on the published deck displacements, m")
     parser.add_argument("--noise-seed", type=int, default=0, help="seed of the sensor noise")
     parser.add_argument("--no-record", action="store_true", help="do not record the topics into OUTPUT/bag")
+    parser.add_argument("--record-exchange", action="store_true",
+                        help="also record the lockstep exchange (the waitset transport's /ttbi_lockstep topics: every "
+                             "step request and reply, typed) into the bag; read it back with ttbi_record.exchange")
     parser.add_argument("--dashboard", type=int, default=None, metavar="PORT",
                         help="also serve the live dashboard on http://127.0.0.1:PORT/ (kept running until Ctrl-C)")
     parser.add_argument("--foxglove-port", type=int, default=None, metavar="PORT",
@@ -286,6 +294,11 @@ def main(argv=None) -> int:
         if getattr(args, name) < 0:
             print(f"error: --{name.replace('_', '-')}: got {getattr(args, name)}; must be >= 0", file=sys.stderr)
             return 2
+    if args.record_exchange and (args.no_record or args.transport != TRANSPORT_WAITSET):
+        why = "--no-record" if args.no_record else f"--transport {args.transport} (it has no lockstep topics)"
+        print(f"error: --record-exchange: got it with {why}; it records the waitset transport's topics into the bag",
+              file=sys.stderr)
+        return 2
     if args.foxglove_port is not None and args.dashboard is None:
         print(f"error: --foxglove-port: got {args.foxglove_port}; needs --dashboard PORT (the dashboard serves it)",
               file=sys.stderr)
@@ -321,8 +334,9 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
     recording = None
     try:
         tools = _start_tools(args, scenario, out, logs, env)
-        node_params = {"vehicle": {"transport": args.transport},
-                       "track_bridge": {"accel_noise_std_mps2": float(args.accel_noise), "transport": args.transport,
+        lockstep = {"transport": args.transport, "record_exchange": str(args.record_exchange).lower()}
+        node_params = {"vehicle": dict(lockstep),
+                       "track_bridge": {"accel_noise_std_mps2": float(args.accel_noise), **lockstep,
                                         "disp_noise_std_m": float(args.disp_noise), "noise_seed": args.noise_seed}}
         cores = cpu_sets(args.cpus)
         if args.cpus != "none":
@@ -335,7 +349,7 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
             node_command("coordinator", scenario, {"output": out, "pace": args.pace,
                                                    "peer_timeout_s": args.peer_timeout,
                                                    "call_timeout_s": args.call_timeout,
-                                                   "transport": args.transport,
+                                                   **lockstep,
                                                    "wheel_forces": args.wheel_forces}), env=env,
             preexec_fn=pin_before_exec(cores["coordinator"]))
         _wait_for_coordinator(coordinator, tools.get("recorder"), out / "bag", interrupted)
