@@ -10,7 +10,7 @@ coordinator commits (sensors.sample_rate_Hz in simulation time):
 (geometry_msgs/PointStamped) and /ttbi/bridge/interface_force (ttbi_interfaces/InterfaceForce).
 Optional Gaussian sensor noise (seeded) is added to what is published; the coordinator always
 receives the noise-free values. With ``transport`` waitset (default) the same step requests also
-come as raw bytes over the lockstep topics, served without rclpy's executor, and the sensor
+come as messages over the lockstep topics, served without rclpy's executor, and the sensor
 messages are made and published after the answer has gone out, while the coordinator iterates
 (ttbi_io.lockstep). A thin adapter: the physics is ttbi_bridge.track_bridge_model.
 """

@@ -223,7 +223,7 @@ def _field_difference(name: str, a, b) -> str | None:
     gaps = np.abs(a.astype(np.float64) - b.astype(np.float64))
     worst = int(np.argmax(gaps))
     return (f"{unequal.size} of {a.size} values differ; the largest |difference| {gaps[worst]:.6g} at index {worst} "
-            f"(recorded {a[worst]!r}, in-process {b[worst]!r})")
+            f"(recorded {a[worst].item()!r}, in-process {b[worst].item()!r})")
 
 
 def first_difference(node: str, recorded: list, in_process: list) -> Difference | None:
@@ -259,7 +259,8 @@ def _name(event: Event) -> str:
 def in_process_events(scenario: dict) -> dict:
     """{node: Events} of the in-process run of ``scenario`` on the coordinator's step path."""
     sim = build_simulation(scenario)
-    taps = {"vehicle": VehicleTap(sim.vehicle, "vehicle"), "track_bridge": TrackBridgeTap(sim.track_bridge, "track_bridge")}
+    taps = {"vehicle": VehicleTap(sim.vehicle, "vehicle"),
+            "track_bridge": TrackBridgeTap(sim.track_bridge, "track_bridge")}
     sim.vehicle, sim.track_bridge = taps["vehicle"], taps["track_bridge"]
     sim.stm = sim.marching(STEP_SPLIT)
     run_simulation(sim, None, write_bag=False)

@@ -25,6 +25,9 @@ QoS: KEEP_LAST ``--qos-depth`` (default 5000, as the twin's sensor topics), reli
 recorded publisher was best effort, transient-local if every recorded publisher was (as the twin's
 are), so that the subscribers that matched the live topics match the replay.
 
+The lockstep topics of a recorded exchange (``/ttbi_lockstep/...``: scripts/run_twin.sh
+--record-exchange) are played only when named exactly: a running twin's nodes would step on them.
+
 Every message of the chosen topics is deserialized with its type before anything is published:
 a message that does not decode is named (topic, index, log time) and nothing is played.
 
@@ -50,7 +53,7 @@ from rclpy.utilities import remove_ros_args
 from ttbi_io import cdr
 from ttbi_io.bag_reader import BagReadError, is_pattern, open_bag
 from ttbi_io.cdr import fixed_layout_ok, stamp_ns
-from ttbi_io.constants import CLOCK_TOPIC, CLOCK_TYPE, SENSOR_QOS_DEPTH
+from ttbi_io.constants import CLOCK_TOPIC, CLOCK_TYPE, LOCKSTEP_TOPIC_PREFIX, SENSOR_QOS_DEPTH
 
 from .rosutil import MessageTypeError, install_stop_handlers, message_class, replay_qos
 
@@ -65,6 +68,11 @@ def plan_playback(bag, topics=None, exclude=(), clock: str = "auto", clock_hz: f
 
     Raises PlaybackError / BagReadError naming the problem."""
     selected = bag.select(topics)                   # UnknownTopicError for names not in the bag
+    explicit = {t for t in (topics or []) if not is_pattern(t)}
+    exchange = [t for t in selected if t.startswith(LOCKSTEP_TOPIC_PREFIX) and t not in explicit]
+    if exchange:
+        # A recorded exchange (--record-exchange) played to a running twin's nodes would step them.
+        selected = [t for t in selected if t not in exchange]
     if exclude:
         excluded = set(bag.select(exclude))
         selected = [t for t in selected if t not in excluded]
@@ -81,7 +89,9 @@ def plan_playback(bag, topics=None, exclude=(), clock: str = "auto", clock_hz: f
     if synth_clock and CLOCK_TOPIC in selected:
         selected.remove(CLOCK_TOPIC)
         notes.append("the bag's /clock is replaced by a synthesised one (--clock synth)")
-    explicit = {t for t in (topics or []) if not is_pattern(t)}
+    if exchange:
+        notes.append(f"the recorded lockstep exchange ({len(exchange)} topics under {LOCKSTEP_TOPIC_PREFIX}) is not "
+                     "played unless named (--topics NAME): played to a running twin's nodes it would step them")
     chosen = {}
     for name in selected:
         info = bag.topics[name]

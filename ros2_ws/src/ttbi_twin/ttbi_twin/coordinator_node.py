@@ -14,9 +14,9 @@ the step services' request and response messages over the lockstep topics, waite
 rclpy's executor; executor, the step services through rclpy's executor (the handshake goes over
 the handshake services either way). ``record_exchange`` (waitset only; every node of the twin
 takes the same): the lockstep topics reliable and transient-local for a recorder, and the
-summary's ``exchange`` says what was sent and received (ttbi_twin.lockstep_client.ExchangeDigest). Publishes /clock and the wheel-rail forces
-(/ttbi/contact/wheel_rail_force) at every sensor sample (``wheel_forces`` sample, default), or
-the forces at every committed step (``wheel_forces`` step, as the in-process bag has them: one
+summary's ``exchange`` says what was sent and received (ttbi_twin.lockstep_client.ExchangeDigest).
+Publishes /clock and the wheel-rail forces (/ttbi/contact/wheel_rail_force) at every sensor
+sample (``wheel_forces`` sample, default), or the forces at every committed step (``wheel_forces`` step, as the in-process bag has them: one
 more message a step to encode and send, on the critical path). ``pace`` 0 runs as fast as
 possible; a positive value holds simulation time to at most that multiple of wall time (1.0 =
 real time): it only waits, so a twin slower than that runs as it would with 0.

@@ -17,7 +17,7 @@ Round trips are what sets the twin's speed, so there is one per time step (ttbi_
   or where no prediction follows (prescribed forces), does a commit go out on its own;
 - the link is a ``ServiceLink`` (the step services through rclpy's executor, waiting with
   ``spin_once``: docs/design.md, spin_until_future_complete slows down call after call) or a
-  ttbi_twin.lockstep_client.TopicLink (the same fields as raw bytes over a topic pair, no executor).
+  ttbi_twin.lockstep_client.TopicLink (the same request and response messages over a topic pair, no executor).
 A node that stops answering ends the run within ``call_timeout_s`` with ``PeerLost`` naming it.
 """
 

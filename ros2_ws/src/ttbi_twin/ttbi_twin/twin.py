@@ -257,8 +257,9 @@ def _parse_args(argv):
                         help="s to wait for the nodes to appear (default 300: on a busy machine a node can take minutes to load its kernels)")
     parser.add_argument("--call-timeout", type=float, default=5.0, help="s before a silent node counts as lost")
     parser.add_argument("--transport", choices=TRANSPORTS, default=DEFAULT_TRANSPORT,
-                        help="how the lockstep exchange travels: waitset (default; the step services' messages over a topic pair per "
-                             "node, no executor) or executor (the step services through rclpy's executor)")
+                        help="how the lockstep exchange travels: waitset (default; the step services' messages over "
+                             "a topic pair per node, no executor) or executor (the step services through rclpy's "
+                             "executor)")
     parser.add_argument("--cpus", choices=CPU_PINNINGS, default=DEFAULT_PINNING,
                         help="split (default): pin the three processes to cores (ttbi_twin.cpu_pinning: on two cores "
                              "coordinator and vehicle on one, track-bridge on the other); none: the OS places them")

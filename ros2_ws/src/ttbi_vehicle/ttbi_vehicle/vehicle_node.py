@@ -6,7 +6,7 @@
 Serves /ttbi/vehicle/step (the vehicle side of the STM exchange, docs/design.md) and
 /ttbi/vehicle/handshake, and publishes /ttbi/vehicle/<car>/body_accel (sensor_msgs/Imu) at
 every sample the coordinator commits. With ``transport`` waitset (default) the same step
-requests also come as raw bytes over the lockstep topics, served without rclpy's executor, and
+requests also come as messages over the lockstep topics, served without rclpy's executor, and
 the sample is published after the answer has gone out (ttbi_io.lockstep). A thin adapter:
 the physics is ttbi_vehicle.vehicle_model.
 """
