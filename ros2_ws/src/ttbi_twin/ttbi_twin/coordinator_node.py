@@ -16,10 +16,11 @@ the handshake services either way). ``record_exchange`` (waitset only; every nod
 takes the same): the lockstep topics reliable and transient-local for a recorder, and the
 summary's ``exchange`` says what was sent and received (ttbi_twin.lockstep_client.ExchangeDigest).
 Publishes /clock and the wheel-rail forces (/ttbi/contact/wheel_rail_force) at every sensor
-sample (``wheel_forces`` sample, default), or the forces at every committed step (``wheel_forces`` step, as the in-process bag has them: one
-more message a step to encode and send, on the critical path). ``pace`` 0 runs as fast as
-possible; a positive value holds simulation time to at most that multiple of wall time (1.0 =
-real time): it only waits, so a twin slower than that runs as it would with 0.
+sample (``wheel_forces`` sample, default), or the forces at every committed step (``wheel_forces``
+step, as the in-process bag has them: one more message a step to encode and send, on the
+critical path). ``pace`` 0 runs as fast as possible; a positive value holds simulation time to at
+most that multiple of wall time (1.0 = real time): it only waits, so a twin slower than that runs
+as it would with 0.
 Writes OUTPUT/summary.json (no bag: the recorder records the live topics) when ``output``
 is set. Exit codes: 0 run complete, 1 a node was lost or a step failed, 2 a scenario or
 handshake error, 130 stopped by SIGINT/SIGTERM (summary marked incomplete).
