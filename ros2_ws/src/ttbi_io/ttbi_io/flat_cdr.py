@@ -15,10 +15,12 @@ cannot drift from the .srv file. CDR (XCDR1, little endian: the encapsulation he
 the end of that header; a sequence or string is a uint32 count aligned to 4, then its elements,
 aligned to their size when there are any; a string's count includes its NUL) puts the fields at
 offsets that depend on the lengths of the sequences before them, but only through the offset
-modulo 8. So the fields are cut into segments, each the scalars up to the next sequence or
-string plus that one's count, and each segment gets one ``struct.Struct`` per starting offset
-modulo 8, padding included: a message is one pack (or unpack) per segment and one ``tobytes``
-(or ``numpy.frombuffer``) per sequence. Padding is written as zeros and never read.
+modulo 8; the message ends padded with zeros to whole 4-byte words, as Fast DDS sends it (so a
+recorder gets these very bytes; rclpy's serialize_message leaves them off). So the fields are cut
+into segments, each the scalars up to the next sequence or string plus that one's count, and each
+segment gets one ``struct.Struct`` per starting offset modulo 8, padding included: a message is
+one pack (or unpack) per segment and one ``tobytes`` (or ``numpy.frombuffer``) per sequence.
+Padding is written as zeros and never read.
 
 :meth:`CdrLayout.new` makes a :class:`FlatMessage` with the fields' defaults, which the nodes'
 and the proxies' code fill and read exactly as the rosidl objects (sequences come back as numpy
@@ -150,6 +152,8 @@ class CdrLayout:
                 offset = (after + len(text) + 1) & 7
             else:
                 append(pack(*values))
+                if after & 3:           # whole 4-byte words, as Fast DDS pads what it sends
+                    append(_ZEROS[:-after & 3])
         return b"".join(parts)
 
     def decode(self, data) -> FlatMessage:
