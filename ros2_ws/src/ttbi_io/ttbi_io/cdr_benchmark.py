@@ -1,5 +1,7 @@
 """Micro-benchmark of the hand-written CDR encoders (ttbi_io.cdr) against mcap_ros2's dynamic
-encoder and against what Rosbag2Writer.write spends (dict check and conversion + dynamic encoder).
+encoder and against what Rosbag2Writer.write spends (dict check and conversion + dynamic encoder);
+then the lockstep exchange's messages (ttbi_io.flat_cdr) against rclpy's serialize_message and
+deserialize_message of the rosidl objects.
 
     python -m ttbi_io.cdr_benchmark
 """
@@ -84,6 +86,65 @@ def main() -> None:
     print("dynamic: mcap_ros2 serialize_dynamic on a ready dict; write(): what "
           "Rosbag2Writer.write spends (dict check/conversion + dynamic encoder), "
           "not counting building the dict")
+    lockstep_messages()
+
+
+def lockstep_messages() -> None:
+    """The step messages of one exchange of the default scenario (12 wheels, 48 interface DOFs):
+    ttbi_io.flat_cdr's encode (of a FlatMessage holding numpy arrays) and decode (to numpy
+    views), against the rosidl path of the executor transport: the rosidl object built from the
+    same numpy arrays (ttbi_io.ros_support.float_array, index_array, as ttbi_twin.ros_proxies
+    does) and serialize_message; deserialize_message and its arrays as numpy (ros_support.as_numpy).
+    Best of 5 blocks of 5000 calls."""
+    import timeit
+
+    from rclpy.serialization import deserialize_message, serialize_message
+    from ttbi_interfaces.srv import TrackBridgeStep, VehicleStep
+
+    from .flat_cdr import CdrLayout
+    from .ros_support import as_numpy, float_array, index_array
+
+    rng = np.random.default_rng(2)
+    dofs = np.arange(100, 148, dtype=np.uint32)
+    cases = [
+        ("TrackBridgeStep_Request", TrackBridgeStep.Request,
+         dict(request_number=7, step=12, dt_s=5e-4, interface_dofs=dofs, interface_loads_n=rng.normal(size=48),
+              commit_before=True, commit_interface_dofs=dofs, commit_interface_loads_n=rng.normal(size=48),
+              commit_dt_s=5e-4)),
+        ("TrackBridgeStep_Response", TrackBridgeStep.Response,
+         dict(request_number=7, ok=True, interface_disp_m=rng.normal(size=48))),
+        ("VehicleStep_Request", VehicleStep.Request,
+         dict(request_number=7, step=12, dt_s=5e-4, wheel_forces_n=rng.normal(size=12), commit_before=True,
+              commit_wheel_forces_n=rng.normal(size=12), commit_dt_s=5e-4)),
+        ("VehicleStep_Response", VehicleStep.Response,
+         dict(request_number=7, ok=True, wheel_disp_m=rng.normal(size=12))),
+    ]
+    print(f"\n{'step message':26s} {'flat_cdr encode / decode µs':>28s} "
+          f"{'rosidl build+serialize / deserialize+numpy µs':>47s}")
+    for name, msg_class, fields in cases:
+        layout = CdrLayout(msg_class)
+        flat = layout.new()
+        flat.__dict__.update(fields)
+        data = layout.encode(flat)
+        arrays = [k for k, v in fields.items() if isinstance(v, np.ndarray)]
+
+        def rosidl_encode():
+            msg = msg_class()
+            for key, value in fields.items():
+                if isinstance(value, np.ndarray):
+                    value = index_array(value) if value.dtype == np.uint32 else float_array(value)
+                setattr(msg, key, value)
+            return serialize_message(msg)
+
+        def rosidl_decode():
+            msg = deserialize_message(data, msg_class)
+            return [as_numpy(getattr(msg, key)) for key in arrays]
+
+        assert deserialize_message(data, msg_class) == deserialize_message(rosidl_encode(), msg_class), name
+        n = 5000
+        best = [min(timeit.repeat(f, number=n, repeat=5)) / n * 1e6
+                for f in (lambda: layout.encode(flat), lambda: layout.decode(data), rosidl_encode, rosidl_decode)]
+        print(f"{name:26s} {best[0]:13.2f} / {best[1]:6.2f}    {best[2]:27.2f} / {best[3]:6.2f}")
 
 
 if __name__ == "__main__":  # pragma: no cover

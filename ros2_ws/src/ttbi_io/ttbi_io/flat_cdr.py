@@ -2,9 +2,10 @@
 
 The lockstep transport (ttbi_io.lockstep) publishes the step services' own request and response
 types (ttbi_interfaces/srv/VehicleStep_Request, ..._Response, TrackBridgeStep_*) on its topics,
-serialized here rather than by rosidl: building and serializing a TrackBridgeStep.Request with
-rclpy took about 140 us a step and decoding one on the other side as much again, against tens of
-microseconds for these bytes (BENCHMARKS.md). The bytes are plain CDR as every ROS 2 reader
+serialized here rather than by rosidl: the four messages of one step, encoded and decoded, took
+49 us here against 132 us for the rosidl objects built from the same numpy arrays, serialized,
+deserialized and turned back into numpy arrays (``python -m ttbi_io.cdr_benchmark``,
+BENCHMARKS.md). The bytes are plain CDR as every ROS 2 reader
 takes them (rclpy's ``deserialize_message``, rosbags, Foxglove; tests/test_lockstep.py holds
 the encoder and the decoder to rclpy's serializer both ways, field by field).
 
