@@ -6,8 +6,8 @@ again (the topics are best effort; ttbi_io.lockstep).
 A link of a recorded exchange also keeps a digest of what it sent and received
 (:class:`ExchangeDigest`: the number of requests and the SHA-256 of their bytes, and of their
 replies', in the order they were sent and answered, one request in flight per link; pings left
-out), which the coordinator writes
-into summary.json, so that a recording can be checked against what the coordinator saw."""
+out), which the coordinator writes into summary.json, so that a recording can be checked against
+what the coordinator saw."""
 
 from __future__ import annotations
 
