@@ -42,11 +42,15 @@ DEFAULT_MODEL_FILE = Path(__file__).with_name("calibrated_deck_one_car.json")
 KINDS = ("cavity", "bulge")
 KEY_PARTS = ("vehicle", "track", "bridge", "contact", "solver")
 """The scenario parts a model depends on (:func:`scenario_key`)."""
-KEY_IGNORED = {"vehicle": ("speed_mps", "leading_wheel_start_m"),
+KEY_IGNORED = {"vehicle": ("speed_mps", "leading_wheel_start_m", "acceleration_mps2"),
                "track": ("approach_length_m", "exit_length_m")}
 """What of a part does not change what a model learned: the speed is an axis of the response table
-(and of the pass), the start position only shifts the pass in time, and the approach and exit
-lengths are cut to the train for every twin run of the finder."""
+(and of the pass), the start position only shifts the pass in time, the speed change is the pass's
+own (estimated with the speed), and the approach and exit lengths are cut to the train for every
+twin run of the finder."""
+KEY_IGNORED_WHEN_NONE = {"vehicle": ("hslm",)}
+"""Fields left out of a part's key where they are None (a vehicle of another type than hslm), so
+that a key does not change when a field is added for another type."""
 
 
 class FinderModelError(ScenarioError):
@@ -88,6 +92,9 @@ def scenario_key(scenario: dict) -> dict:
         values = _canonical(parsed[part])
         for name in KEY_IGNORED.get(part, ()):
             values.pop(name, None)
+        for name in KEY_IGNORED_WHEN_NONE.get(part, ()):
+            if values.get(name, 0) is None:
+                values.pop(name)
         text = json.dumps(values, sort_keys=True)
         key[part] = hashlib.sha256(text.encode()).hexdigest()[:16]
     return key
