@@ -14,7 +14,7 @@ import pytest
 
 from ttbi_common.scenario import ScenarioError
 from ttbi_inspect.estimator import twin_runs
-from ttbi_inspect.estimator.kinematics import estimate_kinematics, scenario_kinematics
+from ttbi_inspect.estimator.kinematics import MIN_SCORE, estimate_kinematics, scenario_kinematics
 from ttbi_inspect.estimator.measurement import Measurement
 from ttbi_inspect.offline import twin_passes
 
@@ -45,7 +45,7 @@ def test_speed_and_leading_axle_from_the_deck_accelerations(deck, cars, kmh, x0,
     train = estimate_kinematics(meas, base, prior)
     print(f"{deck} {cars} car(s) {kmh} km/h: speed {100 * (train.speed_mps * 3.6 / kmh - 1):+.3f} %, "
           f"leading axle {train.x0_m - x0:+.4f} m, score {train.score:.1f}, {train.twin_runs} twin runs")
-    assert train.estimated and train.score > 8.0
+    assert train.estimated and train.score > MIN_SCORE
     assert train.speed_mps * 3.6 == pytest.approx(kmh, rel=0.003)
     assert abs(train.x0_m - x0) < 0.10
     assert np.array_equal(train.axle_offsets_m, scenario_kinematics(base).axle_offsets_m)

@@ -21,6 +21,8 @@ strike on the span, and the twin's background a train that starts off the bridge
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ttbi_common.scenario import ScenarioError
@@ -60,7 +62,18 @@ def strike_masks(train: TrainKinematics, x_m: float, t_s) -> tuple:
     for strike in train.axle_times_s([x_m])[0]:
         if np.isfinite(strike):
             high &= ~((t >= strike - STRIKE_GUARD_S[0]) & (t <= strike + STRIKE_GUARD_S[1]))
-    return high, None
+    return high, high
+
+
+def calibrated(train: TrainKinematics, model: FinderModel) -> TrainKinematics:
+    """The estimated kinematics with the uncertainties the model's calibration gives (the speed's
+    fit half-width times its factor, the start's at least its calibrated spread)."""
+    cal = model.kinematics_calibration
+    if not train.estimated or not cal:
+        return train
+    speed_sigma = None if train.speed_sigma_mps is None else train.speed_sigma_mps * cal.get("speed_sigma_factor", 1.0)
+    x0_sigma = max(train.x0_sigma_m or 0.0, cal.get("x0_sigma_m", 0.0))
+    return dataclasses.replace(train, speed_sigma_mps=speed_sigma, x0_sigma_m=x0_sigma)
 
 
 def _stages_one(model, meas, train, span_m, base, run):
@@ -100,8 +113,9 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
         check_whole_pass(meas, again, span_m)
         train = again
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
+    train = calibrated(train, model)
     est = PassEstimate(meas.stations, meas.sample_rate_hz, train, float(span_m), smooth is not None, det,
-                       background_runs=0 if smooth is None else 1)
+                       background_runs=0 if smooth is None else 1, background_mps2=smooth)
     if not det.present or base is None or not refine:
         return est
     est.refinement = locate.refine(meas, det.x_m, base, train, model, run=run, smooth=smooth)

@@ -21,12 +21,16 @@ step). This is model updating by output error on the train's kinematic parameter
 approach of the finder's second stage), the twin used as the matched filter; Lorenzen et al.
 (2022, Sensors 22, 8963) find axles from deck accelerations with a learned detector instead.
 
-Without a speed to start from, the candidates come from the sleeper-passing line: the deck's
-spectrum has a line at v / (sleeper spacing) and its harmonics, displaced by a few per cent by
-the deck's transfer (the ringing's phase moves as the wheels move), so each of its strongest
-peaks, and half and twice it, is tried with the warp search over +-12 % and the best fit kept.
+Without a speed to start from, the search starts from the time the deck rings while the train
+crosses (envelope_speed_mps: the span and the train's length over that time) and spans +-14 %
+about it. The sleeper-passing line of the deck's spectrum is no surer: displaced a few per cent
+by the deck's transfer, at high noise on a heavy deck it is not among the strongest peaks.
 
-The fit's score is the low band's correlation at the fit in units of its noise-alone spread
+Only starts with which the record holds the whole pass are considered (whole_pass_starts): a
+short train's forced response nearly repeats one bogie spacing later, and at a heavy deck and
+high noise that start can fit as well as the true one.
+
+The fit's score is the two bands' correlations at the fit in units of their noise-alone spread
 (_match_score); below ``MIN_SCORE`` there is no train in the record that the twin recognises (a
 record without a pass, the wrong train or bridge), and the estimate is refused.
 """
@@ -50,13 +54,24 @@ the sleeper-passing frequency where that is lower, by ``FUNDAMENTAL_MARGIN``: wi
 fundamental the ringing repeats every half spacing)."""
 FUNDAMENTAL_MARGIN = 0.7
 LOW_BAND_HZ = (0.5, 30.0)
-"""The forced response's band (Hz): the train's weight crossing the span."""
-MIN_SCORE = 8.0
-"""The least score of a pass (_match_score): noise alone reaches about 5-6."""
+"""The forced response's band (Hz): the train's weight crossing the span; its upper edge moves up
+to LOW_BAND_GAP below the lowest sleeper band where that is higher (low_band_hz)."""
+LOW_BAND_GAP = 0.9
+MIN_SCORE = 6.0
+"""The least score of a pass (_match_score): records of noise alone reached at most 4.6 (32 records
+of the one-car pass's length and stations, the speed given or not)."""
 COARSE_HALF_WIDTH = 0.06
-"""The first search spans the starting speed +-6 % (the speed given, 1-2 % off, or a line's)."""
-LINE_HALF_WIDTH = 0.12
-"""... and +-12 % from a sleeper-passing line's speed (the line sits a few per cent off v / spacing)."""
+"""The first search spans the starting speed +-6 % (the speed given, 1-2 % off)."""
+ENVELOPE_HALF_WIDTH = 0.14
+"""... and +-14 % about the ringing envelope's speed (envelope_speed_mps)."""
+ENVELOPE_BAND_HZ = (30.0, 450.0)
+ENVELOPE_SMOOTH_S = 0.05
+ENVELOPE_LEVEL = 0.2
+ENVELOPE_BIAS = 1.035
+"""The envelope's speed was 0.86-1.09 of the train's on 48 twin passes (one and three cars on the
+calibrated deck, one car on the light deck, 60-200 km/h, 0.005-0.05 m/s^2 noise, 3-7 stations):
+the deck rings a little before the first axle enters and after the last leaves. Times 1.035,
+the search's +-14 % holds all of them."""
 COARSE_STEP = 0.001
 FINE_HALF_WIDTH = 0.006
 FINE_STEP = 0.0001
@@ -65,8 +80,6 @@ ACCELERATIONS_MPS2 = (-1.0, 1.0)
 """The speed changes considered (m/s^2, from braking to accelerating)."""
 COARSE_ACCELERATION_STEP_MPS2 = 0.1
 FINE_ACCELERATION_STEP_MPS2 = 0.01
-SPEED_RANGE_KMH = (30.0, 400.0)
-"""The speeds a line's candidates are taken from (km/h)."""
 REFERENCE_LEAD_M = 10.0
 """The twin's reference pass starts this far before the measured one is thought to (m)."""
 
@@ -159,6 +172,17 @@ def sleeper_bands_hz(v_mps: float, half_width: float, sleeper_m: float, fs: floa
     return out
 
 
+def low_band_hz(high_bands: list, fs: float) -> tuple:
+    """The forced response's band (Hz) with these sleeper bands: LOW_BAND_HZ, its upper edge raised
+    to LOW_BAND_GAP times the lowest sleeper band's lower edge where that is higher (at high speed
+    the forced response up to the sleeper fundamental tells which sleeper the axles are at, which
+    the sleeper ringing, repeating every spacing, does not), at most 0.45 fs."""
+    top = LOW_BAND_HZ[1]
+    if high_bands:
+        top = max(top, LOW_BAND_GAP * min(lo for lo, _ in high_bands))
+    return (LOW_BAND_HZ[0], min(top, 0.45 * fs))
+
+
 def _bands(y: np.ndarray, fs: float, bands: list) -> np.ndarray:
     """The sum of ``y`` band-passed in each of ``bands``."""
     return sum(_band(y, fs, b) for b in bands)
@@ -169,30 +193,21 @@ def _band(y: np.ndarray, fs: float, band: tuple) -> np.ndarray:
     return signal.sosfiltfilt(sos, y, axis=0)
 
 
-def line_speeds_mps(meas: Measurement, spacing_m: float, n_peaks: int = 3) -> list:
-    """Candidate speeds (m/s) from the sleeper-passing line: the ``n_peaks`` strongest peaks of
-    sum over stations and harmonics 1-2 of |demodulated record|^2 against v / spacing, and half
-    and twice each (the line's harmonics make octave errors), within SPEED_RANGE_KMH."""
+def envelope_speed_mps(meas: Measurement, span_m: float, train_length_m: float) -> float:
+    """A first speed (m/s) with no speed given: the train's length plus the span over the time the
+    deck rings, times ENVELOPE_BIAS. The ringing (ENVELOPE_BAND_HZ, summed over stations, smoothed
+    over ENVELOPE_SMOOTH_S) counts from where it first rises ENVELOPE_LEVEL of the way from its
+    floor (5th percentile) to its peak to where it last does."""
     fs = meas.sample_rate_hz
-    y = _band(meas.acc_mps2 - meas.acc_mps2.mean(axis=0), fs, (12.0, 450.0)) * np.hanning(meas.t_s.size)[:, None]
-    tt = meas.t_s - meas.t_s[0]
-    lo, hi = (v / 3.6 for v in SPEED_RANGE_KMH)
-    hi = min(hi, 0.45 * fs * spacing_m)
-    speeds = np.arange(lo, hi, 0.02)
-    power = np.zeros(speeds.size)
-    for h in (1, 2):
-        for i, v in enumerate(speeds):
-            if h * v / spacing_m < 0.45 * fs:
-                z = np.exp(-2j * np.pi * h * v * tt / spacing_m)[:, None]
-                power[i] += np.sum(np.abs(np.sum(y * z, axis=0)) ** 2)
-    peaks, _ = signal.find_peaks(power)
-    best = peaks[np.argsort(power[peaks])[::-1][:n_peaks]]
-    out = []
-    for v in speeds[best]:
-        for c in (v, 0.5 * v, 2.0 * v):
-            if lo <= c <= hi and all(abs(c / o - 1.0) > 0.03 for o in out):
-                out.append(float(c))
-    return out
+    y = _band(meas.acc_mps2, fs, ENVELOPE_BAND_HZ)
+    width = max(1, int(round(ENVELOPE_SMOOTH_S * fs)))
+    energy = np.convolve(np.sum(y * y, axis=1), np.ones(width) / width, mode="same")
+    floor, top = float(np.percentile(energy, 5)), float(energy.max())
+    on = np.nonzero(energy > floor + ENVELOPE_LEVEL * (top - floor))[0]
+    ringing_s = (on[-1] - on[0]) / fs if on.size > 1 else 0.0
+    if ringing_s <= 0.0:
+        raise ScenarioError("bag", "deck accelerations", "a record of a train's pass (the deck does not ring)")
+    return float(ENVELOPE_BIAS * (span_m + train_length_m) / ringing_s)
 
 
 def high_band_hz(speed_mps: float, sleeper_m: float) -> tuple:
@@ -201,22 +216,24 @@ def high_band_hz(speed_mps: float, sleeper_m: float) -> tuple:
     return (min(HIGH_BAND_HZ[0], FUNDAMENTAL_MARGIN * speed_mps / sleeper_m), HIGH_BAND_HZ[1])
 
 
-def _reference(base: dict, meas: Measurement, v_ref: float, x_ref: float, x_end: float, run, high_band: tuple):
+def _reference(base: dict, meas: Measurement, v_ref: float, x_ref: float, x_end: float, run, high_band: list,
+               low_band: tuple):
     """The twin's defect-free pass of the train at v_ref from x_ref until its leading axle is at
     x_end (m): (t_s, acc band-passed in both bands)."""
     fs = meas.sample_rate_hz
     sc = twin_runs.variant(base, speed_kmh=v_ref * 3.6, rssi=[], random_profile=None, stations=meas.stations,
                            sample_rate_Hz=twin_runs.twin_rate_hz(fs), start_m=x_ref, duration_s=(x_end - x_ref) / v_ref)
     rec = run(sc)
-    return rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, LOW_BAND_HZ)
+    return rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, low_band)
 
 
-def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, speeds, accelerations, sleeper_m):
+def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, speeds, accelerations, whole_pass):
     """For every (v, a): the measured record against the reference warped to the train's position,
     correlated at every lag (FFT) in both bands; the lag is where their sum peaks (the sleeper
     ringing repeats every sleeper spacing, the weight's response along the train's bogies: where
-    both agree is the one start). Returns (that sum per (a, v); of the best (v, a): v, a, x0 (m)
-    and the correlations of the low and the high band there)."""
+    both agree is the one start), among the lags whose start lets the record hold the whole pass
+    (``whole_pass(v, a) -> (x0_min, x0_max)``, m). Returns (that sum per (a, v); of the best
+    (v, a): v, a, x0 (m) and the correlations of the low and the high band there)."""
     t_ref, r_high, r_low = ref
     tt = t_s - t_s[0]
     n = tt.size
@@ -234,25 +251,38 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, speeds, accelerations, s
                 c[band] = sum(signal.correlate(m[:, j], warped[:, j], mode="full", method="fft")
                               for j in range(m.shape[1])) / (norm * np.sqrt(np.sum(warped ** 2)) + 1e-30)
             both = c["high"] + c["low"]
+            x0_min, x0_max = whole_pass(v, a)
+            x0_lags = x_ref - v_ref * lags / fs
+            both = np.where((x0_lags >= x0_min) & (x0_lags <= x0_max), both, -np.inf)
             i = int(np.argmax(both))
+            if not np.isfinite(both[i]):
+                continue
             corr[ia, iv] = both[i]
             if best is None or corr[ia, iv] > best[0]:
                 best = (corr[ia, iv], v, a, i, both, c["low"][i], c["high"][i])
+    if best is None:
+        return corr, None, None, None, 0.0, 0.0
     _, v, a, i, both = best[:5]
-    lag = lags[i] + (_parabola(both[i - 1:i + 2]) if 0 < i < both.size - 1 else 0.0)
+    inside = 0 < i < both.size - 1 and np.all(np.isfinite(both[i - 1:i + 2]))
+    lag = lags[i] + (_parabola(both[i - 1:i + 2]) if inside else 0.0)
     # m(t) ~ warped(t - lag / fs): the reference's train is at x_ref + v_ref (s - lag / fs) where the
     # measured one is at x0 + v t + a t^2 / 2, so x0 = x_ref - v_ref lag / fs
     return corr, v, a, x_ref - v_ref * lag / fs, best[5], best[6]
 
 
-def _match_score(peaks: tuple, meas: Measurement) -> float:
-    """How surely the record holds the twin's train: the low band's correlation at the fit times
-    the square root of the number of independent samples that band has (2 B per second and
-    station), which for noise alone is a standard normal variable at any one lag (its largest over
-    every lag and speed tried is about 5-6)."""
+def _match_score(peaks: tuple, meas: Measurement, bands: tuple) -> float:
+    """How surely the record holds the twin's train: each band's correlation at the fit times the
+    square root of the number of independent samples it has (2 B per second and station, B its
+    bandwidth), which for noise alone is a standard normal variable at any one lag, and the two
+    summed over sqrt(2), again standard normal for noise alone (its largest over every lag and
+    speed tried stays below 5 where the starts are held to whole passes). The low band tells the train's weight going over the span, the
+    sleeper bands where its wheels are; a heavy deck under a light train has little of the first."""
     fs = meas.sample_rate_hz
-    n_eff = meas.t_s.size * meas.acc_mps2.shape[1] * 2.0 * (min(LOW_BAND_HZ[1], 0.45 * fs) - LOW_BAND_HZ[0]) / fs
-    return float(peaks[0] * np.sqrt(n_eff))
+    samples = meas.t_s.size * meas.acc_mps2.shape[1] * 2.0 / fs
+    high_bands, low_band = bands
+    z_low = peaks[0] * np.sqrt(samples * (low_band[1] - low_band[0]))
+    z_high = peaks[1] * np.sqrt(samples * sum(min(hi, 0.45 * fs) - lo for lo, hi in high_bands))
+    return float((z_low + z_high) / np.sqrt(2.0))
 
 
 def _parabola(y3) -> float:
@@ -261,17 +291,33 @@ def _parabola(y3) -> float:
     return float(0.5 * (y3[0] - y3[2]) / den) if den != 0 else 0.0
 
 
+def whole_pass_starts(span_m: float, last_offset_m: float, duration_s: float):
+    """(v, a) -> the leading axle's starts (x0_min, x0_max) (m) with which a record of
+    ``duration_s`` holds the whole pass of a train whose last axle is ``last_offset_m`` (< 0)
+    behind its first: the first axle not yet on the span at t = 0, the last off it at the end
+    (finder.check_whole_pass refuses any other). It keeps the fit from a start one bogie or car
+    spacing off, where the forced response of a short train nearly repeats."""
+    def starts(v: float, a: float) -> tuple:
+        return span_m - last_offset_m - (v * duration_s + 0.5 * a * duration_s ** 2), 0.0
+    return starts
+
+
 def _search(meas, base, v_start, half_width, step, accelerations, x_ref, x_end, sleeper_m, run, keep):
     """One reference run at v_start and the warp search over v_start (1 +- half_width), on the
-    samples ``keep`` (high band, low band: the others set to zero after the band-passes)."""
+    samples ``keep`` (high band, low band: the others set to zero after the band-passes), among
+    the starts that hold the whole pass."""
     fs = meas.sample_rate_hz
     high = sleeper_bands_hz(v_start, half_width, sleeper_m, fs)
-    m_bands = (_bands(meas.acc_mps2, fs, high) * keep[0], _band(meas.acc_mps2, fs, LOW_BAND_HZ) * keep[1])
-    ref = _reference(base, meas, v_start, x_ref, x_end, run, high)
+    low = low_band_hz(high, fs)
+    m_bands = (_bands(meas.acc_mps2, fs, high) * keep[0], _band(meas.acc_mps2, fs, low) * keep[1])
+    ref = _reference(base, meas, v_start, x_ref, x_end, run, high, low)
     speeds = v_start * (1.0 + np.arange(-half_width, half_width + 1e-12, step))
+    geometry = scenario_kinematics(base)
+    whole_pass = whole_pass_starts(float(base["bridge"]["length_m"]), float(geometry.axle_offsets_m[-1]),
+                                   float(meas.t_s[-1] - meas.t_s[0]))
     corr, v, a, x0, c_low, c_high = _warp_search(meas.t_s, *m_bands, ref, v_start, x_ref, speeds, accelerations,
-                                                 sleeper_m)
-    return corr, speeds, v, a, x0, (c_low, c_high)
+                                                 whole_pass)
+    return corr, speeds, v, a, x0, (c_low, c_high), (high, low)
 
 
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
@@ -280,7 +326,7 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
-    line's; None: from the sleeper-passing line). ``keep``: the samples to fit, (high band, low
+    line; None: from the deck's ringing envelope). ``keep``: the samples to fit, (high band, low
     band) (default all; finder.py leaves out an RSSI's strikes and the deck's ringing after them,
     which the twin's defect-free pass does not have);
     ``half_width``: the searches' relative half-width about the prior's speed (default
@@ -294,36 +340,29 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     duration = float(meas.t_s[-1] - meas.t_s[0])
     x_guess = min(prior.x0_m if prior is not None else geometry.x0_m, 0.0)
     if prior is not None:
-        starts, half = [prior.speed_mps], COARSE_HALF_WIDTH if half_width is None else half_width
+        v, half = prior.speed_mps, COARSE_HALF_WIDTH if half_width is None else half_width
     else:
-        starts, half = line_speeds_mps(meas, sleeper_m), LINE_HALF_WIDTH
-    if not starts:
-        raise ScenarioError("bag", "deck accelerations", "a record of a train's pass (no sleeper-passing line found)")
-    a_coarse = (np.arange(ACCELERATIONS_MPS2[0], ACCELERATIONS_MPS2[1] + 1e-9, COARSE_ACCELERATION_STEP_MPS2)
-                if accelerations else np.array([0.0]))
-    runs, tried = 0, []
-    for v_start in starts:
+        train_length = -float(geometry.axle_offsets_m[-1])
+        v, half = envelope_speed_mps(meas, float(base["bridge"]["length_m"]), train_length), ENVELOPE_HALF_WIDTH
+    a, x0, runs = 0.0, x_guess, 0
+    if half > 0.0:
+        a_coarse = (np.arange(ACCELERATIONS_MPS2[0], ACCELERATIONS_MPS2[1] + 1e-9, COARSE_ACCELERATION_STEP_MPS2)
+                    if accelerations else np.array([0.0]))
         x_ref = x_guess - REFERENCE_LEAD_M
-        x_end = x_guess + 1.1 * v_start * (1.0 + half) * duration + REFERENCE_LEAD_M
-        corr, speeds, v, a, x0, peaks = _search(meas, base, v_start, half, COARSE_STEP, a_coarse, x_ref, x_end,
-                                                sleeper_m, run, keep)
+        x_end = x_guess + 1.1 * v * (1.0 + half) * duration + REFERENCE_LEAD_M
+        _, _, v, a, x0, peaks, bands = _search(meas, base, v, half, COARSE_STEP, a_coarse, x_ref, x_end, sleeper_m,
+                                               run, keep)
         runs += 1
-        tried.append((float(corr.max()), v, a, x0, peaks))
-    _, v, a, x0, peaks = max(tried, key=lambda item: item[0])
-    score = _match_score(peaks, meas)
-    if score < MIN_SCORE:
-        raise ScenarioError("bag", f"deck accelerations (best fit score {score:.2f})",
-                            f"a pass of the scenario's train on its bridge that the twin recognises (score at "
-                            f"least {MIN_SCORE}): the record holds no pass, or another train or bridge")
-    # refine: the twin at the fitted speed, a finer search around it
+        _check_recognised(v, peaks, bands, meas, duration)
+    # refine: the twin at the fitted speed, a finer search around it (with half_width 0: the speed kept)
     a_fine = (a + np.arange(-0.1, 0.1 + 1e-9, FINE_ACCELERATION_STEP_MPS2)) if accelerations else np.array([0.0])
     x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
     x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + abs(a) * duration ** 2
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
-    corr_f, speeds_f, v, a, x0, peaks = _search(meas, base, v, fine_half, FINE_STEP, a_fine, x_ref, x_end,
-                                                sleeper_m, run, keep)
-    score = _match_score(peaks, meas)
+    corr_f, speeds_f, v, a, x0, peaks, bands = _search(meas, base, v, fine_half, FINE_STEP, a_fine, x_ref, x_end,
+                                                       sleeper_m, run, keep)
     runs += 1
+    score = _check_recognised(v, peaks, bands, meas, duration)
     sigma_v = _half_width(speeds_f, corr_f.max(axis=0))
     sigma_a = _half_width(a_fine, corr_f.max(axis=1)) if accelerations else None
     note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
@@ -331,6 +370,20 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
                            float(sigma_v * duration + sleeper_m / 40.0), sigma_a, float(score), runs, note,
                            {} if prior is None else {"speed_kmh": round(prior.speed_mps * 3.6, 4),
                                                      "leading_axle_x0_m": round(prior.x0_m, 4)})
+
+
+def _check_recognised(v, peaks, bands, meas: Measurement, duration_s: float) -> float:
+    """The fit's score (_match_score); ScenarioError where no start held the whole pass or the score
+    is below MIN_SCORE."""
+    if v is None:
+        raise ScenarioError("bag", f"a record of {duration_s:.3f} s",
+                            "a record long enough to hold the train's whole pass over the span at the speeds tried")
+    score = _match_score(peaks, meas, bands)
+    if score < MIN_SCORE:
+        raise ScenarioError("bag", f"deck accelerations (best fit score {score:.2f})",
+                            f"a pass of the scenario's train on its bridge that the twin recognises (score at "
+                            f"least {MIN_SCORE}): the record holds no pass, or another train or bridge")
+    return score
 
 
 def _half_width(grid, values) -> float:

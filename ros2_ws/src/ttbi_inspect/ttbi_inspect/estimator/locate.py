@@ -185,10 +185,14 @@ def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=t
 
 
 def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, model: FinderModel,
-           run=twin_runs.run_accel, smooth: np.ndarray | None = None) -> Refinement:
+           run=twin_runs.run_accel, smooth: np.ndarray | None = None, kind: str | None = None,
+           half_width_m: float = SEARCH_HALF_WIDTH_M) -> Refinement:
     """The second stage for a measurement of a pass of ``base``'s train (``train``: its speed and
     where its axles are) with a first-stage position x1_m. ``run(scenario) -> AccelRecord`` runs
-    the twin (in this process by default); ``smooth``: :func:`smooth_response` if already made."""
+    the twin (in this process by default); ``smooth``: :func:`smooth_response` if already made;
+    ``kind``: "cavity" or "bulge" to fit that kind's template only (fusion.py: every pass of a
+    fused set measured against the set's kind), None to let the fit's sign decide; ``half_width_m``:
+    how far from x1_m the defect is sought (m)."""
     t_s, fs = meas.t_s, meas.sample_rate_hz
     rate = twin_runs.twin_rate_hz(fs)
     # the speed the axles strike x1 with (for a train at constant speed: its speed)
@@ -209,19 +213,19 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
                             [{"position_m": x, "length_m": template_l, "amplitude_m": amp}]))
         return bandpassed(_on_times(rec, t_s) - smooth, fs, model.band_hz)
 
-    amp0 = -model.template_depth_m
+    amp0 = model.template_depth_m if kind == "bulge" else -model.template_depth_m
     d = template(x1, amp0)
     runs += 1
-    taus, a, r = fit_shift_scale(y, d, fs, SEARCH_HALF_WIDTH_M / v)
+    taus, a, r = fit_shift_scale(y, d, fs, half_width_m / v)
     i = int(np.argmin(r))
-    if a[i] < 0.0:
+    if a[i] < 0.0 and kind is None:
         # a bulge: its deck response per mm is larger than a cavity's (6.6 x at 1 mm, 60 mm,
         # 140 km/h on the twin), so the scale is measured against a bulge template
         x1 = float(np.clip(x1 + v * taus[i], template_l, L - template_l))
         amp0 = model.template_depth_m
         d = template(x1, amp0)
         runs += 1
-        taus, a, r = fit_shift_scale(y, d, fs, 0.1 / v)
+        taus, a, r = fit_shift_scale(y, d, fs, min(0.1, half_width_m) / v)
         i = int(np.argmin(r))
     s2 = float(r[i]) / max(y.size - 2, 1)
     x_stat = float(v * _interval(taus, r, s2, i))

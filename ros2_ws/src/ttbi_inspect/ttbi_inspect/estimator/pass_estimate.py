@@ -9,7 +9,9 @@ where they ran. :meth:`PassEstimate.to_json` is the command's and the live node'
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+import numpy as np
 
 from .detect import Detection
 from .kinematics import TrainKinematics
@@ -35,6 +37,9 @@ class PassEstimate:
     refinement: Refinement | None = None
     size: SizePosterior | None = None
     background_runs: int = 0              # twin runs of the background (0 or 1)
+    background_mps2: np.ndarray | None = field(default=None, repr=False)
+    """The twin's defect-free pass taken off (samples x stations), kept for a later refinement of
+    this pass (fusion.py); not in the JSON."""
 
     @property
     def rssi_present(self) -> bool:

@@ -16,8 +16,8 @@ with a uniform prior over the model's ``depth_prior_m`` and ``length_prior_m`` a
 one pass is not exactly the reference position's: other stations, another place on the span, the
 random profile). Reported: the marginal medians of d and l, the depth's standard uncertainty
 (half the 16-84 % interval) and the 2.5-97.5 % interval of each. The negative log-likelihood on
-the grid is kept with them (:class:`SizePosterior`), so that the evidence of several passes can
-be combined later by adding it.
+the grid is kept with them (:class:`SizePosterior`); the evidence of several passes of one defect
+is combined with the table's error common to all of them (:func:`fused_negative_log_likelihood`).
 
 Where the length is not identified, the posterior says so by a wide interval: the two bands'
 scales fix the strike's size and only weakly its frequency content, so a short deep cavity and a
@@ -105,6 +105,63 @@ def negative_log_likelihood(model: FinderModel, a, sigma_a, kind: str, speed_kmh
     return 0.5 * np.sum((np.asarray(a, dtype=float) - g) ** 2 / var + np.log(var), axis=-1)
 
 
+PASS_ERRORS = (0.0, 0.03, 0.06, 0.1, 0.15, 0.2, 0.3)
+"""The relative error of the table that differs from pass to pass (its speed, stations, profile,
+the kinematics' error), unknown: the passes' likelihood is averaged over these values (a uniform
+prior over them), so that the passes' own scatter says how large it is."""
+
+
+def passes_negative_log_likelihood(scales: list, sigmas: list, predicted: list, common_error: float) -> np.ndarray:
+    """-log p(a_1 .. a_K | g_1 .. g_K) of K passes of one defect (up to a constant): each pass's
+    sub-band scales a_k (standard errors s_k) against the table's g_k (arrays of any grid shape,
+    the sub-bands last). The table's relative error has a part common to the passes of the defect
+    (the same place, stations and kind), one e_b ~ N(0, f_c^2) per sub-band b on all passes,
+    a_kb = g_kb (1 + e_b) + noise, marginalised: with r = a - g and the covariance
+    diag(s^2) + f_c^2 g g^T (Sherman-Morrison),
+
+        nll_b = 1/2 [sum r^2/s^2 - f_c^2 (sum r g/s^2)^2 / (1 + f_c^2 sum g^2/s^2)
+                     + sum log s^2 + log(1 + f_c^2 sum g^2/s^2)];
+
+    and a part f_p of its own in each pass, s_k^2 -> s_k^2 + f_p^2 g_k^2, averaged over PASS_ERRORS.
+    For one pass and f_p = 0 this is :func:`negative_log_likelihood`'s term with floor f_c."""
+    f2 = float(common_error) ** 2
+    per_error = []
+    for fp in PASS_ERRORS:
+        rr = rg = gg = logs = 0.0
+        for a, sig, g in zip(scales, sigmas, predicted):
+            s2 = np.asarray(sig, dtype=float) ** 2 + (fp * g) ** 2
+            r = np.asarray(a, dtype=float) - g
+            rr = rr + r * r / s2
+            rg = rg + r * g / s2
+            gg = gg + g * g / s2
+            logs = logs + np.log(s2)
+        per_error.append(0.5 * np.sum(rr - f2 * rg * rg / (1.0 + f2 * gg) + logs + np.log1p(f2 * gg), axis=-1))
+    stack = np.stack(per_error)
+    low = stack.min(axis=0)
+    return low - np.log(np.mean(np.exp(-(stack - low)), axis=0))
+
+
+def fused_negative_log_likelihood(model: FinderModel, scales: list, sigmas: list, kind: str, speeds_kmh: list,
+                                  floor: float | None = None) -> np.ndarray:
+    """-log p(a_1 .. a_K | d, l) of K passes of one defect on the length x depth grid (up to a
+    constant), each pass at its speed v_k (:func:`passes_negative_log_likelihood`, the model's scale
+    floor the common error): a fused depth is only as sure as the table is, however many passes."""
+    depth_grid, length_grid = grids(model)
+    predicted = [predicted_scales(model, kind, v, depth_grid, length_grid) for v in speeds_kmh]
+    return passes_negative_log_likelihood(scales, sigmas, predicted, model.scale_floor if floor is None else floor)
+
+
+def posterior_from(model: FinderModel, kind: str, nll: np.ndarray) -> SizePosterior:
+    """Depth and length (m) with their uncertainties from a negative log-likelihood on the grid."""
+    depth_grid, length_grid = grids(model)
+    p = posterior_of(nll)
+    pd, pl = p.sum(axis=0), p.sum(axis=1)
+    d16, d50, d84, d025, d975 = _quantiles(depth_grid, pd, (0.16, 0.5, 0.84, 0.025, 0.975))
+    l50, l025, l975 = _quantiles(length_grid, pl, (0.5, 0.025, 0.975))
+    return SizePosterior(kind, d50, 0.5 * (d84 - d16), (d025, d975), l50, (l025, l975), depth_grid, length_grid,
+                         nll, p)
+
+
 def posterior_of(nll: np.ndarray) -> np.ndarray:
     """The posterior (sums to 1) of a negative log-likelihood under the uniform prior."""
     p = np.exp(-(nll - nll.min()))
@@ -113,11 +170,4 @@ def posterior_of(nll: np.ndarray) -> np.ndarray:
 
 def estimate(model: FinderModel, a, sigma_a, kind: str, speed_kmh: float, floor: float | None = None) -> SizePosterior:
     """Depth and length (m) with their uncertainties from the sub-band scales a (sigma_a)."""
-    depth_grid, length_grid = grids(model)
-    nll = negative_log_likelihood(model, a, sigma_a, kind, speed_kmh, floor)
-    p = posterior_of(nll)
-    pd, pl = p.sum(axis=0), p.sum(axis=1)
-    d16, d50, d84, d025, d975 = _quantiles(depth_grid, pd, (0.16, 0.5, 0.84, 0.025, 0.975))
-    l50, l025, l975 = _quantiles(length_grid, pl, (0.5, 0.025, 0.975))
-    return SizePosterior(kind, d50, 0.5 * (d84 - d16), (d025, d975), l50, (l025, l975), depth_grid, length_grid,
-                         nll, p)
+    return posterior_from(model, kind, negative_log_likelihood(model, a, sigma_a, kind, speed_kmh, floor))

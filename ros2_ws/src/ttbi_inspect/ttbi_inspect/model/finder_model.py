@@ -15,6 +15,7 @@ together) make the model, like ``fit``. A model holds:
   position uncertainty (factor and floor);
 - the response table of depth and length per kind (size.py), the priors it covers and its
   relative model error (the scale floor);
+- the calibration of the train's kinematics (the speed's and the start's uncertainty);
 - ``provenance``: how each value was obtained (commands, seeds, what was measured).
 
 Stored as JSON (:meth:`FinderModel.save`, :func:`load_model`), checked when read: every field
@@ -138,6 +139,9 @@ class FinderModel:
     reference_x_m: float                  # where on the span the table's defects were
     tables: dict                          # kind -> ResponseTable
     provenance: dict = field(default_factory=dict)
+    kinematics_calibration: dict = field(default_factory=dict)
+    """The train's kinematics' uncertainty on the tuning passes (offline/calibrate.py):
+    speed_sigma_factor (on the fit's half-width) and x0_sigma_m (m); empty: not calibrated."""
 
     # ------------------------------------------------------------------ use
     def check(self, scenario: dict) -> None:
@@ -233,6 +237,11 @@ def model_from_json(data: dict, where: str = "model") -> FinderModel:
     provenance = data.get("provenance", {})
     if not isinstance(provenance, dict):
         raise FinderModelError(f"{where}.provenance", provenance, "a mapping")
+    kinematics = data.get("kinematics_calibration", {})
+    if not isinstance(kinematics, dict) or any(isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0
+                                               for v in kinematics.values()):
+        raise FinderModelError(f"{where}.kinematics_calibration", kinematics,
+                               "a mapping of non-negative numbers (speed_sigma_factor, x0_sigma_m, ...)")
     return FinderModel(
         scenario_key=dict(key), made_for=text,
         threshold=_number(data, "threshold", where, 0.0), band_hz=band,
@@ -247,7 +256,7 @@ def model_from_json(data: dict, where: str = "model") -> FinderModel:
         scale_floor=_number(data, "scale_floor", where, 0.0, 10.0),
         depth_prior_m=_pair(data, "depth_prior_m", where), length_prior_m=_pair(data, "length_prior_m", where),
         reference_x_m=_number(data, "reference_x_m", where, 0.0),
-        tables=tables, provenance=provenance)
+        tables=tables, provenance=provenance, kinematics_calibration=dict(kinematics))
 
 
 def load_model(path: str | Path) -> FinderModel:

@@ -1,40 +1,38 @@
-"""The second stage's model-error floors from the tuning set (never from the held-out set).
+"""The finder's uncertainties calibrated on a tuning set (never on the held-out set).
 
-    python -m ttbi_inspect.offline.calibrate --output DIR [--defects 40] [--workers N | --scheduler ADDR]
-
-Runs tuning cases with an RSSI (cases.draw_cases with the tuning seed; the evaluation draws its
-own) through both stages and measures, on the detected ones, what the statistical uncertainties
-leave out (the twin is exact up to the random profile it does not know, but the template is a
-110 mm defect, the response table was made at one position on all stations, and the band noise
-is not white):
+The tuning cases with an RSSI (cases.draw_cases with the tuning seed) go through both stages; on
+the detected ones this measures what the statistical uncertainties leave out (the twin is exact up
+to the random profile it does not know, but the template is a 110 mm defect, the response table
+was made at one position on all stations, the band noise is not white, and the train's kinematics
+are estimated):
 
 - position: the smallest factor k (0.25 steps) and floor f_x (m) for which 68 % of the errors lie
   within locate.position_sigma = sqrt((k s_x)^2 + q^2 + f_x^2) and 95 % within twice that, s_x the
-  statistical uncertainty (Delta chi^2 = 1), q the shift grid's: the finder model's
-  position_stat_factor and position_floor_m;
-- depth and length: the relative floor f of the response table for which 68 % of the measured
-  sub-band scales a_k lie within sqrt(s_k^2 + f^2 g_k^2) of the table's g_k at the true depth and
-  length: the model's scale_floor.
+  statistical uncertainty (Delta chi^2 = 1), q the shift grid's: :func:`position_calibration`;
+- depth and length: the smallest relative floor f of the response table (SCALE_FLOOR_STEP steps)
+  with which the depth's 1-sigma interval holds DEPTH_COVERAGE_1_SIGMA of the tuning defects and
+  the 95 % ranges of depth and length RANGE_COVERAGE each: :func:`scale_floor_from` (the
+  posterior is not Gaussian, so the floor that puts 68 % of the sub-band scales within their
+  error, 0.07 on the bundled model's tuning set, leaves the depth's interval too narrow);
+- the train's kinematics: the factor on the speed's statistical half-width and the start's
+  uncertainty that hold 68 % of the speed and start errors of all tuning passes:
+  :func:`kinematics_calibration`.
 
-Writes DIR/calibration.json (the floors, the coverages they give, every case) and prints the floors.
+build_model.py puts them in the finder model.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
-from pathlib import Path
-
 import numpy as np
 
 from ..estimator import locate, size
-from ..model.finder_model import default_model
-from . import cases
-from .evaluate import SPEED_STEP_KMH, run_cases
 
 TARGET = 0.68
 TARGET_2_SIGMA = 0.95
+DEPTH_COVERAGE_1_SIGMA = 0.65
+RANGE_COVERAGE = 0.95
+SCALE_FLOOR_STEP = 0.05
+SCALE_FLOOR_MAX = 1.0
 
 
 def floor_for(coverage, lo: float = 0.0, hi: float = 10.0, target: float = TARGET) -> float:
@@ -60,46 +58,56 @@ def position_calibration(err: np.ndarray, stat: np.ndarray, speed_mps: np.ndarra
     return float(k), float(f)
 
 
-def floors(results: list, model=None) -> dict:
-    """The floors of the module doc from a study's results (``model``: the finder model the cases
-    were estimated with, default the bundled one)."""
-    model = model or default_model()
-    ref = [r for r in results if r["estimate"] and r["estimate"]["rssi_present"] and r["estimate"]["depth_m"] is not None]
+def refined(results: list) -> list:
+    """The tuning results with an RSSI that both stages found."""
+    return [r for r in results if r["case"]["rssi"] and r["estimate"] and r["estimate"]["rssi_present"]
+            and r["estimate"]["depth_m"] is not None]
+
+
+def scale_floor_from(results: list, model) -> tuple:
+    """(floor, its coverages): the smallest scale floor of the module doc, re-reading every refined
+    tuning case's sub-band scales with each candidate floor."""
+    ref = refined(results)
+    coverage = {}
+    for f in np.arange(SCALE_FLOOR_STEP, SCALE_FLOOR_MAX + 1e-9, SCALE_FLOOR_STEP):
+        hits = []
+        for r in ref:
+            e, rssi = r["estimate"], r["case"]["rssi"]
+            post = size.estimate(model, e["second_stage"]["band_scales"], e["second_stage"]["band_sigmas"], e["kind"],
+                                 e["speed_kmh"], floor=float(f))
+            d, length = abs(rssi["amplitude_m"]), rssi["length_m"]
+            hits.append((abs(post.depth_m - d) <= post.depth_sigma_m,
+                         post.depth_range_m[0] <= d <= post.depth_range_m[1],
+                         post.length_range_m[0] <= length <= post.length_range_m[1]))
+        share = np.mean(hits, axis=0) if hits else np.zeros(3)
+        coverage = {"depth_within_1_sigma": float(share[0]), "depth_in_range": float(share[1]),
+                    "length_in_range": float(share[2])}
+        if share[0] >= DEPTH_COVERAGE_1_SIGMA and share[1] >= RANGE_COVERAGE and share[2] >= RANGE_COVERAGE:
+            return float(np.round(f, 6)), coverage
+    return float(SCALE_FLOOR_MAX), coverage
+
+
+def position_floors(results: list) -> tuple:
+    """(k, f_x, statistical-only coverage) of the refined tuning cases."""
+    ref = refined(results)
     err = np.array([r["estimate"]["position_m"] - r["case"]["rssi"]["position_m"] for r in ref])
     stat = np.array([r["estimate"]["second_stage"]["position_sigma_stat_m"] for r in ref])
-    speed = np.array([r["case"]["speed_kmh"] / 3.6 for r in ref])
-    k_x, f_x = position_calibration(err, stat, speed)
-    a, s, g = [], [], []
-    for r in ref:
-        rssi = r["case"]["rssi"]
-        kind = "cavity" if rssi["amplitude_m"] < 0 else "bulge"
-        g.append(size.predicted_scales(model, kind, r["case"]["speed_kmh"], [abs(rssi["amplitude_m"])],
-                                       [rssi["length_m"]])[0, 0])
-        a.append(r["estimate"]["second_stage"]["band_scales"])
-        s.append(r["estimate"]["second_stage"]["band_sigmas"])
-    a, s, g = (np.array(v, dtype=float).reshape(-1, 2) for v in (a, s, g))
-    f_g = floor_for(lambda f: float(np.mean(np.abs(a - g) <= np.sqrt(s ** 2 + (f * g) ** 2))), hi=10.0)
-    return {"cases": len(results), "refined": len(ref), "position_stat_factor": k_x, "position_floor_m": f_x, "scale_floor": f_g,
-            "position_within_1_stat_sigma": float(np.mean(np.abs(err) <= stat)) if ref else None,
-            "scale_ratio_median": [float(v) for v in np.median(a / g, axis=0)] if ref else None}
+    speed = np.array([r["estimate"]["speed_kmh"] / 3.6 for r in ref])
+    k, f = position_calibration(err, stat, speed) if ref else (1.0, 0.0)
+    return k, f, float(np.mean(np.abs(err) <= stat)) if ref else None
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m ttbi_inspect.offline.calibrate")
-    p.add_argument("--output", required=True)
-    p.add_argument("--defects", type=int, default=40)
-    p.add_argument("--workers", type=int)
-    p.add_argument("--scheduler")
-    args = p.parse_args(argv)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    todo = cases.draw_cases(args.defects, 0, cases.TUNING_SEED, speed_step_kmh=SPEED_STEP_KMH)
-    results = run_cases(todo, args.scheduler, args.workers, out)
-    f = floors(results)
-    (out / "calibration.json").write_text(json.dumps({"floors": f, "results": results}, indent=1))
-    print(json.dumps(f, indent=1))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def kinematics_calibration(results: list) -> dict:
+    """The speed's factor on its statistical half-width and the start's uncertainty (m) that hold
+    TARGET of the tuning passes' errors (module doc), with the errors' 90th percentiles."""
+    rows = [r for r in results if r["estimate"] and r["estimate"]["train"]["estimated"]]
+    if not rows:
+        return {"speed_sigma_factor": 1.0, "x0_sigma_m": 0.05, "passes": 0}
+    speed_err = np.array([r["estimate"]["train"]["speed_kmh"] / r["case"]["speed_kmh"] - 1.0 for r in rows])
+    speed_stat = np.array([r["estimate"]["train"]["speed_sigma_kmh"] / r["case"]["speed_kmh"] for r in rows])
+    x0_err = np.array([r["estimate"]["train"]["leading_axle_x0_m"] - r["case"]["start_m"] for r in rows])
+    return {"speed_sigma_factor": float(max(np.percentile(np.abs(speed_err) / np.maximum(speed_stat, 1e-12),
+                                                          100 * TARGET), 1.0)),
+            "x0_sigma_m": float(np.percentile(np.abs(x0_err), 100 * TARGET)),
+            "speed_error_p90": float(np.percentile(np.abs(speed_err), 90)),
+            "x0_error_p90_m": float(np.percentile(np.abs(x0_err), 90)), "passes": len(rows)}

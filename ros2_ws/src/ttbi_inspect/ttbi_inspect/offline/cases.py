@@ -1,11 +1,20 @@
 """Random inspection cases (tuning and evaluation sets) and the work one case is on a Dask worker.
 
-A case: the calibrated bridge of the RSSI bridge paper with a one-car train at 60-200 km/h, a
-long-wave random rail profile (an FRA class 4-6 or the German high-speed 'low' spectrum,
-wavelengths 3-50 m, its own seed), 3 to 7 of the 1/8-point stations, node sensor noise of
-0.005-0.05 m/s^2 RMS, and either no RSSI or one at a random position on the span (0.5 m from
-the ends at least), 0.1-1.5 mm deep (cavity or bulge), 20-200 mm long. The tuning set and the
-evaluation set are drawn from different seeds, so the evaluation never saw a tuning case.
+A case is a measured pass and what the finder is told about it:
+
+- the measured pass: a twin run of the case's bridge (``deck``: a bundled scenario's, or its
+  'true' bridge ``bridge_off``: Young's modulus, density and damping ratio off the scenario's, as
+  a real bridge is never exactly its model) with its train (``cars``) at ``speed_kmh`` from
+  ``start_m``, a long-wave random rail profile (an FRA class 4-6 or the German high-speed 'low'
+  spectrum, wavelengths 3-50 m, its own seed), 3 to 7 of the 1/8-point stations, node sensor noise
+  of 0.005-0.05 m/s^2 RMS, and either no RSSI or one at a random position on the span (0.5 m from
+  the ends at least), 0.1-1.5 mm deep (cavity or bulge), 20-200 mm long;
+- what the finder is told: the scenario (the nominal bridge), and the speed as a prior
+  (``prior``: "exact", a relative error such as 0.015, or "none") and the scenario's own start
+  (-2 m); the finder estimates the train's speed and axles itself.
+
+The tuning set and the evaluation set are drawn from different seeds, so the evaluation never saw
+a tuning case.
 """
 
 from __future__ import annotations
@@ -20,32 +29,41 @@ from ..estimator import twin_runs
 from ..estimator.finder import estimate_pass
 from ..estimator.kinematics import scenario_kinematics
 from ..estimator.measurement import Measurement, check_series
-from ..model.finder_model import FinderModel, default_model
+from ..model.finder_model import FinderModel
 from . import twin_passes
 
 PROFILES = ("fra_class_4", "fra_class_5", "fra_class_6", "german_high_speed_low")
 TUNING_SEED = 20261216
 EVALUATION_SEED = 5150
+DEFAULT_DECK = "paper_calibrated_140kmh_rssi_quarter"
+START_RANGE_M = (-6.0, -1.0)
+"""Where the measured train's leading axle is when the record starts (m; the finder is told -2)."""
 
 
-def draw_cases(n_defect: int, n_free: int, seed: int, span_m: float = 16.0,
-               speed_step_kmh: float | None = None) -> list:
-    """The cases, drawn from ``seed``; speeds rounded to ``speed_step_kmh`` if given (so that
-    the twin's defect-free passes can be made once per speed: :func:`smooth_records`)."""
+def draw_cases(n_defect: int, n_free: int, seed: int, *, deck: str = DEFAULT_DECK, cars: int = 1,
+               span_m: float = 16.0, prior="exact", bridge_off: dict | None = None, prefix: str = "") -> list:
+    """The cases, drawn from ``seed``: ``n_defect`` with an RSSI, then ``n_free`` without, of the
+    ``deck`` scenario's bridge with ``cars`` cars (module doc). ``prior``: "exact", "none", or the
+    largest relative error of the speed told (each case draws one of either sign and size between
+    half of it and it); ``bridge_off``: the true bridge's factors (module doc) or None."""
     rng = np.random.default_rng(seed)
     cases = []
     for i in range(n_defect + n_free):
         defect = i < n_defect
         n_st = int(rng.integers(3, 8))
-        speed = float(np.round(rng.uniform(60.0, 200.0), 1))
-        if speed_step_kmh:
-            speed = float(np.clip(speed_step_kmh * round(speed / speed_step_kmh), 60.0, 200.0))
-        case = {"id": f"{'d' if defect else 'f'}{i:03d}", "speed_kmh": speed,
+        case = {"id": f"{prefix}{'d' if defect else 'f'}{i:03d}", "deck": deck, "cars": int(cars),
+                "speed_kmh": float(np.round(rng.uniform(60.0, 200.0), 1)),
+                "start_m": float(np.round(rng.uniform(*START_RANGE_M), 3)),
                 "profile": {"psd": str(rng.choice(PROFILES)), "seed": int(rng.integers(0, 2**31 - 1)),
                             "wavelength_range_m": [3.0, 50.0]},
                 "stations": sorted(int(k) for k in rng.choice(np.arange(1, 8), n_st, replace=False)),
                 "noise_mps2": float(np.round(np.exp(rng.uniform(np.log(0.005), np.log(0.05))), 4)),
-                "noise_seed": int(rng.integers(0, 2**31 - 1)), "rssi": None}
+                "noise_seed": int(rng.integers(0, 2**31 - 1)), "rssi": None, "bridge_off": bridge_off}
+        if isinstance(prior, (int, float)) and not isinstance(prior, bool):
+            size = rng.uniform(0.5, 1.0) * float(prior)
+            case["prior"] = float(np.round(size if rng.random() < 0.5 else -size, 4))
+        else:
+            case["prior"] = prior
         if defect:
             depth = float(np.round(rng.uniform(0.1e-3, 1.5e-3), 6))
             case["rssi"] = {"position_m": float(np.round(rng.uniform(0.5, span_m - 0.5), 3)),
@@ -55,74 +73,82 @@ def draw_cases(n_defect: int, n_free: int, seed: int, span_m: float = 16.0,
     return cases
 
 
-def case_scenario(case: dict, base: dict) -> dict:
+@lru_cache(maxsize=8)
+def _nominal(deck: str, cars: int) -> dict:
+    return twin_runs.variant(twin_runs.base_scenario(deck), cars=cars, rssi=[])
+
+
+def nominal_scenario(deck: str = DEFAULT_DECK, cars: int = 1) -> dict:
+    """The scenario the finder is told: the deck scenario's bridge and track with ``cars`` cars on
+    a smooth rail, all 1/8-point stations (parsed once per process, a fresh copy each call)."""
+    return copy.deepcopy(_nominal(deck, int(cars)))
+
+
+def true_bridge(scenario: dict, bridge_off: dict | None) -> dict:
+    """``scenario`` with its bridge as the case's true one: Young's modulus (and the shear modulus
+    with it) times ``E``, density times ``density``, damping ratio ``damping_ratio``."""
+    if not bridge_off:
+        return scenario
+    s = copy.deepcopy(scenario)
+    b = s["bridge"]
+    for key in ("youngs_modulus_Pa", "shear_modulus_Pa"):
+        if key in b:
+            b[key] = float(b[key]) * float(bridge_off.get("E", 1.0))
+    b["density_kg_per_m3"] = float(b["density_kg_per_m3"]) * float(bridge_off.get("density", 1.0))
+    if "damping_ratio" in bridge_off:
+        b["damping"] = dict(b.get("damping") or {}, ratio=float(bridge_off["damping_ratio"]))
+    return s
+
+
+def case_scenario(case: dict, nominal: dict | None = None) -> dict:
+    """The scenario of the case's measured pass (module doc); ``nominal``: the scenario the finder
+    is told (default: nominal_scenario of the case's deck and cars)."""
+    if nominal is None:
+        nominal = nominal_scenario(case["deck"], case["cars"])
+    base = true_bridge(nominal, case.get("bridge_off"))
     L = float(base["bridge"]["length_m"])
     stations = [{"name": f"span_{k}_8", "position_m": k * L / 8.0} for k in case["stations"]]
-    return twin_runs.variant(base, cars=1, speed_kmh=case["speed_kmh"],
-                             rssi=[case["rssi"]] if case["rssi"] else [], random_profile=case["profile"],
-                             stations=stations)
+    return twin_runs.variant(base, speed_kmh=case["speed_kmh"], rssi=[case["rssi"]] if case["rssi"] else [],
+                             random_profile=case["profile"], stations=stations, start_m=case["start_m"])
 
 
-@lru_cache(maxsize=1)
-def _inspection_base() -> dict:
-    return twin_runs.variant(twin_runs.base_scenario(), cars=1, rssi=[])
-
-
-def inspection_base() -> dict:
-    """The base of every case: the calibrated bridge, one car, smooth rail, all 1/8-point stations
-    (parsed once per process, a fresh copy each call)."""
-    return copy.deepcopy(_inspection_base())
+def prior_kinematics(case: dict, nominal: dict):
+    """What the finder is told of the train: the nominal scenario's start, and the speed exact, off
+    by the case's error, or not at all (None)."""
+    if case["prior"] == "none":
+        return None
+    error = 0.0 if case["prior"] == "exact" else float(case["prior"])
+    return scenario_kinematics(nominal, case["speed_kmh"] / 3.6 * (1.0 + error))
 
 
 def warm_worker() -> bool:
     """A study's worker made ready before its first case: the simulator's modules imported with this
-    module (their numba kernels come from the cache on the first run) and the base scenario parsed."""
-    from ttbi_contact.runner import in_process, simulation  # noqa: F401
-    inspection_base()
+    module (their numba kernels come from the cache on the first run) and the default scenario parsed."""
+    nominal_scenario()
     return True
 
 
-def smooth_record(speed_kmh: float) -> twin_runs.AccelRecord:
-    """The twin's defect-free pass at a speed on all stations (made once per speed in a study)."""
-    return twin_runs.run_accel(twin_runs.variant(inspection_base(), speed_kmh=speed_kmh))
+def measure(case: dict, nominal: dict | None = None) -> Measurement:
+    """The case's measured pass: the twin's run with the track-bridge node's sensor noise."""
+    rec = twin_runs.run_accel(case_scenario(case, nominal))
+    acc = twin_passes.add_node_noise(rec.acc_mps2, case["noise_mps2"], case["noise_seed"])
+    stations = [{"name": n, "position_m": float(x)} for n, x in zip(rec.stations, rec.station_x_m)]
+    check_series(stations, rec.t_s)
+    return Measurement(rec.t_s, acc, stations)
 
 
-def _runner(smooth: dict | None):
-    """run(scenario) for the inspection: a defect-free pass made before (``smooth``: speed_kmh ->
-    AccelRecord of all stations, from the base's start, of the base's length) comes from there,
-    anything else is run here."""
-    start = inspection_base()["vehicle"].get("leading_wheel_start_m")
-
-    def made_before(sc) -> bool:
-        return (smooth is not None and not sc.get("irregularities") and (sc.get("run") or {}).get("duration_s") is None
-                and sc["vehicle"].get("leading_wheel_start_m") == start)
-
-    def run(sc):
-        rec = smooth.get(float(sc["vehicle"]["speed_kmh"])) if made_before(sc) else None
-        if rec is None:
-            return twin_runs.run_accel(sc)
-        names = [st["name"] for st in sc["sensors"]["stations"]]
-        cols = [rec.stations.index(n) for n in names]
-        return twin_runs.AccelRecord(rec.t_s, rec.acc_mps2[:, cols], names, rec.station_x_m[cols])
-    return run
-
-
-def run_case(case: dict, refine: bool = True, smooth: dict | None = None, model: FinderModel | None = None,
-             train_given: bool = False) -> dict:
-    """Measure (twin run + node noise) and inspect one case with ``model`` (default: the bundled
-    one); never raises (errors come back). The estimate as JSON: the case's result goes into a
-    study's results.json."""
+def run_case(case: dict, model: FinderModel, refine: bool = True, train_given: bool = False,
+             nominal: dict | None = None) -> dict:
+    """Measure and inspect one case with ``model``; never raises (errors come back). The estimate as
+    JSON (a study's results.json). ``nominal``: the scenario the finder is told (default: the
+    case's deck with its cars)."""
     t0 = time.perf_counter()
     try:
-        base = inspection_base()
-        sc = case_scenario(case, base)
-        rec = twin_runs.run_accel(sc)
-        acc = twin_passes.add_node_noise(rec.acc_mps2, case["noise_mps2"], case["noise_seed"])
-        stations = [{"name": n, "position_m": float(x)} for n, x in zip(rec.stations, rec.station_x_m)]
-        check_series(stations, rec.t_s)
-        ref_base = twin_runs.variant(base, speed_kmh=case["speed_kmh"])
-        est = estimate_pass(model or default_model(), Measurement(rec.t_s, acc, stations), scenario_kinematics(sc),
-                            float(base["bridge"]["length_m"]), ref_base, refine=refine, run=_runner(smooth),
+        if nominal is None:
+            nominal = nominal_scenario(case["deck"], case["cars"])
+        meas = measure(case, nominal)
+        train = (scenario_kinematics(case_scenario(case, nominal)) if train_given else prior_kinematics(case, nominal))
+        est = estimate_pass(model, meas, train, float(nominal["bridge"]["length_m"]), nominal, refine=refine,
                             train_given=train_given).to_json()
         est.pop("stations", None)
         return {"case": case, "estimate": est, "error": None, "wall_s": time.perf_counter() - t0}

@@ -93,8 +93,12 @@ def make_tables(client, base: dict, model: FinderModel) -> dict:
 
 
 def table_base(scenario: str | None) -> dict:
-    """The scenario the tables are made on: smooth rail, all 1/8-point stations, 1 kHz."""
-    base = twin_runs.base_scenario(scenario)
+    """The scenario the tables are made on (table_base_of) of a scenario file or bundled name."""
+    return table_base_of(twin_runs.base_scenario(scenario))
+
+
+def table_base_of(base: dict) -> dict:
+    """The scenario the tables are made on: ``base`` on a smooth rail, all 1/8-point stations, 1 kHz."""
     L = float(base["bridge"]["length_m"])
     return twin_runs.variant(base, rssi=[], random_profile=None, sample_rate_Hz=1000.0,
                              stations=[{"name": f"span_{k}_8", "position_m": k * L / 8.0} for k in range(1, 8)])

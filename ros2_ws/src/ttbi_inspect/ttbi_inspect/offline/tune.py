@@ -1,38 +1,59 @@
-"""The detection threshold from defect-free twin passes with sensor noise (the tuning set).
+"""The detection threshold from defect-free twin passes with sensor noise (a tuning set).
 
-    python -m ttbi_inspect.offline.tune [--runs N] [--workers N | --scheduler ADDR]
+    python -m ttbi_inspect.offline.tune [--scenario S] [--runs N] [--workers N | --scheduler ADDR]
 
-Runs N defect-free cases (cases.draw_cases with the tuning seed; never the evaluation's) and
-prints the first-stage scores and their largest value; the finder model's threshold is set above
-it with a margin (model/calibrated_deck_one_car.json, its provenance says how), so the false-alarm rate on the tuning set is 0 of N (the evaluation measures it on
-held-out cases).
+Runs N defect-free tuning cases (cases.draw_cases with the tuning seed; never the evaluation's) of
+the scenario's train and bridge through the first stage (the train's kinematics estimated, the
+twin's defect-free pass taken off) and prints their scores and the threshold
+:func:`threshold_from_scores` makes of them, which build_model.py puts in the finder model: the
+false-alarm rate on the tuning set is then 0 of N (the evaluation measures it on held-out cases).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
 
-from . import cases
+THRESHOLD_MARGIN = 0.9
+"""The threshold lies this far above the largest defect-free tuning score ..."""
+THRESHOLD_STEP = 0.5
+"""... rounded up to a multiple of this (the bundled model's 40 scores up to 5.08 gave 6.0)."""
+
+
+def threshold_from_scores(scores) -> float:
+    """The first stage's threshold from the defect-free tuning passes' scores (module doc)."""
+    top = float(np.max(np.asarray(scores, dtype=float)))
+    return float(math.ceil((top + THRESHOLD_MARGIN) / THRESHOLD_STEP) * THRESHOLD_STEP)
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m ttbi_inspect.offline.tune")
-    p.add_argument("--runs", type=int, default=24)
+    from ..estimator import twin_runs
+    from ..model.store import find_model
+    from . import build_model
+    p = argparse.ArgumentParser(prog="python -m ttbi_inspect.offline.tune", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", default=None, help="scenario YAML or bundled name (default: the calibrated deck, one car)")
+    p.add_argument("--runs", type=int, default=40)
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     args = p.parse_args(argv)
     from ttbi_studies.execute import dask_client
-    todo = cases.draw_cases(0, args.runs, cases.TUNING_SEED)
+    scenario = build_model.target_scenario(args.scenario)
+    model, _ = find_model(scenario)
+    if model is None:
+        print("error: --scenario: no finder model for it yet: make one with python -m ttbi_inspect.offline.build_model",
+              file=sys.stderr)
+        return 2
     with dask_client(args.scheduler, args.workers) as client:
-        results = client.gather(client.map(cases.run_case, todo, refine=False, pure=False))
+        results = build_model.run_tuning(client, build_model.tuning_cases(scenario, 0, args.runs), model, refine=False)
     scores = [r["estimate"]["score"] for r in results if r["estimate"]]
-    errors = [r["error"] for r in results if r["error"]]
-    print(json.dumps({"runs": len(todo), "scores": scores, "max": max(scores, default=None),
-                      "p95": float(np.percentile(scores, 95)) if scores else None, "errors": errors}, indent=1))
+    print(json.dumps({"runs": args.runs, "scores": scores, "max": max(scores, default=None),
+                      "threshold": threshold_from_scores(scores) if scores else None,
+                      "errors": [r["error"] for r in results if r["error"]],
+                      "scenario": twin_runs.base_scenario(args.scenario).get("name") if args.scenario else None}, indent=1))
     return 0
 
 

@@ -1,0 +1,171 @@
+"""Many passes of one bridge: their evidence combined, not their verdicts (docs/inspect.md, "Many passes").
+
+A bridge sees many trains; a defect too shallow for one pass to show it above the noise is struck
+by every wheel of every one of them, at the same place. So:
+
+1. **Detection.** Each pass's first stage gives its comb z_k(x) over the span (detect.py: the
+   axle-averaged strike energy at x, in noise-only standard deviations). For K passes the fused
+   comb is
+
+       Z(x) = sum_k z_k(x) / sqrt(K),
+
+   again of unit spread for noise alone (the passes' noise is independent), while a defect's
+   peak at its x grows as sqrt(K) (it is in every pass) - the sum of the log-likelihood-ratio
+   statistics of independent observations, the way a detector integrates repeated looks
+   (Kay 1998, "Fundamentals of Statistical Signal Processing, vol. II: Detection Theory",
+   ch. 5 and 7). The fused score is max Z over the span, compared with the model's threshold.
+2. **Where and what.** At the fused position every pass is refined (locate.refine: the twin's
+   template fitted to that pass, each with its own train and speed, within
+   FUSED_SEARCH_HALF_WIDTH_M of the position), all against one kind: the
+   one the passes' fits choose, weighted by each pass's comb at the position. The position is
+   the inverse-variance mean of the passes' positions; depth and length come from the passes'
+   sub-band scales together, with the table's error common to all of them
+   (size.fused_negative_log_likelihood).
+3. **The depth of every pass** at the fused position is kept for the trend (trend.py).
+
+Passes must be of the same bridge and span (the same comb grid): ScenarioError otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ttbi_common.scenario import ScenarioError
+
+from ..model.finder_model import FinderModel
+from . import locate, size, twin_runs
+from .locate import Refinement
+from .measurement import Measurement
+from .pass_estimate import PassEstimate
+from .size import SizePosterior
+
+
+FUSED_SEARCH_HALF_WIDTH_M = 0.15
+"""Each pass's second stage seeks the defect this close to the fused first stage's position (m):
+the fused comb places it to a few centimetres, and a pass that does not show the defect on its own
+would otherwise fit its noise anywhere within locate.SEARCH_HALF_WIDTH_M."""
+
+
+@dataclass
+class PassRecord:
+    """One inspected pass as fusion needs it: its measurement, the scenario it was inspected with
+    (its train and the bridge model), its estimate, and when it was (s, any common origin)."""
+
+    label: str
+    time_s: float
+    meas: Measurement
+    base: dict
+    estimate: PassEstimate
+
+
+@dataclass
+class PassAtFused:
+    """One pass's second stage at the fused position, and its depth there."""
+
+    label: str
+    time_s: float
+    speed_kmh: float
+    refinement: Refinement
+    size: SizePosterior
+
+    def to_json(self) -> dict:
+        r, s = self.refinement, self.size
+        return {"pass": self.label, "time_s": self.time_s, "speed_kmh": round(self.speed_kmh, 3),
+                "position_m": r.x_m, "position_sigma_m": r.x_sigma_m, "kind": r.kind,
+                "depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
+                "length_m": s.length_m, "length_range_m": list(s.length_range_m)}
+
+
+@dataclass
+class FusedEstimate:
+    """The passes' evidence combined (module doc). Lengths in m."""
+
+    passes: list                       # labels of the passes fused
+    score: float
+    threshold: float
+    x_grid_m: np.ndarray
+    comb: np.ndarray                   # Z(x)
+    first_stage_x_m: float
+    position_m: float | None = None
+    position_sigma_m: float | None = None
+    kind: str | None = None
+    size: SizePosterior | None = None
+    at_fused: list = field(default_factory=list)   # PassAtFused per pass
+
+    @property
+    def rssi_present(self) -> bool:
+        return self.score > self.threshold
+
+    def to_json(self) -> dict:
+        out = {"passes_fused": len(self.passes), "rssi_present": self.rssi_present, "score": round(self.score, 3),
+               "threshold": self.threshold, "first_stage_position_m": self.first_stage_x_m,
+               "position_m": self.position_m, "position_sigma_m": self.position_sigma_m, "kind": self.kind,
+               "depth_m": None, "depth_sigma_m": None, "depth_range_m": None, "length_m": None,
+               "length_range_m": None}
+        if self.size is not None:
+            s = self.size
+            out.update({"depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
+                        "length_m": s.length_m, "length_range_m": list(s.length_range_m)})
+        out["per_pass_at_fused_position"] = [p.to_json() for p in self.at_fused]
+        return out
+
+
+def fused_comb(estimates: list) -> tuple:
+    """(x grid, Z(x)) of the passes' first-stage combs (module doc, 1)."""
+    if not estimates:
+        raise ScenarioError("passes", 0, "at least one inspected pass")
+    x = estimates[0].detection.x_grid_m
+    for est in estimates[1:]:
+        g = est.detection.x_grid_m
+        if g.size != x.size or not np.allclose(g, x, atol=1e-9):
+            raise ScenarioError("passes", f"spans of {estimates[0].span_m:g} and {est.span_m:g} m",
+                                "passes of one bridge (the same span and finder model)")
+    z = np.sum([est.detection.comb for est in estimates], axis=0) / np.sqrt(len(estimates))
+    return x, z
+
+
+def fused_kind(records: list, refinements: list, x_m: float) -> str:
+    """The kind the passes' fits choose, each weighted by its comb at x_m (at least 0)."""
+    weight = {"cavity": 0.0, "bulge": 0.0}
+    for rec, ref in zip(records, refinements):
+        det = rec.estimate.detection
+        weight[ref.kind] += max(float(np.interp(x_m, det.x_grid_m, det.comb)), 0.0) + 1e-9
+    return max(weight, key=weight.get)
+
+
+def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.run_accel) -> FusedEstimate:
+    """The fused estimate of the passes ``records`` (PassRecord; each inspected with ``model`` and
+    a twin background, its estimate's background kept). ``run`` runs the twin."""
+    estimates = [r.estimate for r in records]
+    x, z = fused_comb(estimates)
+    i = int(np.argmax(z))
+    fused = FusedEstimate([r.label for r in records], float(z[i]), float(model.threshold), x, z, float(x[i]))
+    if not fused.rssi_present or not refine:
+        return fused
+    if any(r.estimate.background_mps2 is None for r in records):
+        raise ScenarioError("passes", "passes inspected without the twin's background",
+                            "passes inspected with a scenario (the bridge model) for their second stage")
+    x_f = fused.first_stage_x_m
+
+    def refined(rec: PassRecord, kind: str | None) -> Refinement:
+        e = rec.estimate
+        return locate.refine(rec.meas, x_f, rec.base, e.train, model, run=run, smooth=e.background_mps2, kind=kind,
+                             half_width_m=FUSED_SEARCH_HALF_WIDTH_M)
+
+    first = [refined(r, None) for r in records]
+    kind = fused_kind(records, first, x_f)
+    refinements = [ref if ref.kind == kind else refined(rec, kind) for rec, ref in zip(records, first)]
+    speeds = [r.estimate.train.speed_mps * 3.6 for r in records]
+    for rec, ref, v in zip(records, refinements, speeds):
+        fused.at_fused.append(PassAtFused(rec.label, rec.time_s, v, ref,
+                                          size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v)))
+    w = np.array([1.0 / max(ref.x_sigma_m, 1e-6) ** 2 for ref in refinements])
+    fused.position_m = float(np.sum(w * [ref.x_m for ref in refinements]) / np.sum(w))
+    fused.position_sigma_m = float(max(np.sqrt(1.0 / np.sum(w)), model.position_floor_m))
+    fused.kind = kind
+    nll = size.fused_negative_log_likelihood(model, [ref.band_scales for ref in refinements],
+                                             [ref.band_sigmas for ref in refinements], kind, speeds)
+    fused.size = size.posterior_from(model, kind, nll)
+    return fused

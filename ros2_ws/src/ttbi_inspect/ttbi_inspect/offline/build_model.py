@@ -1,0 +1,185 @@
+"""A finder model for a scenario's own train, track and bridge: the response table, the threshold
+and the calibration, made on Dask and kept in the cache (docs/inspect.md, "Models").
+
+    python -m ttbi_inspect.offline.build_model [--scenario S] [--cars N] [--output MODEL.json]
+                                               [--tuning-passes 40] [--workers N | --scheduler ADDR]
+
+The steps, each on the scenario's smooth-rail variant (its train and bridge as the finder is told
+them):
+
+1. the response table (response_table.make_tables: the twin's defect responses over speed,
+   length and depth relative to the template, one Dask task per kind and speed);
+2. the threshold (tune.threshold_from_scores) from TUNING_PASSES defect-free tuning passes
+   (cases.draw_cases with the tuning seed, the speed told up to TUNING_PRIOR off, the kinematics
+   estimated as in use);
+3. the calibration (calibrate.py) of the position and size uncertainties from as many tuning
+   passes with an RSSI, and of the train's kinematics from all of them.
+
+The template defect, the bands and the priors are the template model's (default the bundled one),
+the first stage's band moved above the bridge's second loaded frequency where that is higher
+(band_above_modes). Without ``--output`` the model goes into the cache (model/store.py), where
+the finder looks for it. A model for the bundled calibrated deck with one car takes about 4 minutes
+on two workers; with three cars about 10 (README, "Measured figures").
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import sys
+import time
+
+from ttbi_common.scenario import ScenarioError
+
+from ..estimator import twin_runs
+from ..model.finder_model import FinderModel, default_model, describe_scenario, load_model, scenario_key
+from ..model.store import save_in_cache
+from . import calibrate, cases, response_table, tune
+
+TUNING_PASSES = 40
+"""Defect-free tuning passes for the threshold, and as many with an RSSI for the calibration."""
+TUNING_PRIOR = 0.02
+"""The tuning passes' speed is told up to this relative error off (the finder estimates it)."""
+BAND_ABOVE_MODE = 1.35
+"""The first stage's band starts at least this factor above the bridge's second loaded frequency
+(the deck's forced response at its first modes is not an impact's ringing)."""
+
+
+def target_scenario(name_or_path: str | None = None, cars: int | None = None) -> dict:
+    """The scenario a model is made for, as the finder is told it: the file's (or bundled name's;
+    default the calibrated deck with one car) train and bridge on a smooth rail."""
+    if name_or_path is None:
+        return cases.nominal_scenario(cases.DEFAULT_DECK, 1 if cars is None else cars)
+    return twin_runs.variant(twin_runs.base_scenario(name_or_path), cars=cars, rssi=[], random_profile=None)
+
+
+def band_above_modes(template: FinderModel, scenario: dict) -> tuple:
+    """(band_hz, sub_bands_hz) of the template, their lower edges raised to BAND_ABOVE_MODE times
+    the bridge's second loaded frequency where that is higher."""
+    from ttbi_bridge.bridge_modes import loaded_bridge_modes
+    from ttbi_contact.runner.simulation import build_simulation
+    f2 = float(loaded_bridge_modes(build_simulation(scenario).track_bridge, 2).frequencies_Hz[1])
+    low = max(template.band_hz[0], BAND_ABOVE_MODE * f2)
+    if low >= template.sub_bands_hz[0][1]:
+        raise ScenarioError("bridge", f"a second loaded frequency of {f2:.1f} Hz",
+                            f"one whose band above it ({low:.0f} Hz) leaves the template's first sub-band "
+                            f"{list(template.sub_bands_hz[0])} Hz (a stiffer deck needs another template)")
+    sub = ((max(template.sub_bands_hz[0][0], low), template.sub_bands_hz[0][1]),) + tuple(template.sub_bands_hz[1:])
+    return (low, template.band_hz[1]), sub
+
+
+def tuning_cases(scenario: dict, n_defect: int, n_free: int) -> list:
+    """The tuning passes of ``scenario``'s train and bridge (cases.draw_cases, tuning seed)."""
+    cars = int((scenario.get("vehicle") or {}).get("number_of_cars", 1))
+    return cases.draw_cases(n_defect, n_free, cases.TUNING_SEED, deck=str(scenario.get("name", "scenario")),
+                            cars=cars, span_m=float(scenario["bridge"]["length_m"]), prior=TUNING_PRIOR,
+                            prefix="tune-")
+
+
+def run_tuning(client, todo: list, model: FinderModel, nominal: dict, refine: bool = True, progress=None) -> list:
+    """Every tuning case on the Dask client with ``model`` (cases.run_case), in case order."""
+    from distributed import as_completed
+    shared = client.scatter([nominal], broadcast=True)[0]
+    futures = client.map(cases.run_case, todo, model=model, refine=refine, nominal=shared, pure=False)
+    results = []
+    for k, fut in enumerate(as_completed(futures), 1):
+        results.append(fut.result())
+        if progress:
+            progress(f"{k}/{len(todo)} tuning passes")
+    order = {c["id"]: i for i, c in enumerate(todo)}
+    return sorted(results, key=lambda r: order[r["case"]["id"]])
+
+
+def build(scenario: dict, client, template: FinderModel | None = None, passes: int = TUNING_PASSES,
+          progress=None) -> FinderModel:
+    """The finder model of ``scenario`` (module doc), on the Dask client."""
+    say = progress or (lambda text: None)
+    template = template or default_model()
+    nominal = copy.deepcopy(scenario)
+    t0 = time.perf_counter()
+    band, sub = band_above_modes(template, nominal)
+    model = dataclasses.replace(template, scenario_key=scenario_key(nominal), made_for=describe_scenario(nominal),
+                                band_hz=band, sub_bands_hz=sub, reference_x_m=response_table.REFERENCE_X_M,
+                                provenance={}, kinematics_calibration={})
+    say("response table ...")
+    tables = response_table.make_tables(client, response_table.table_base_of(nominal), model)
+    model = dataclasses.replace(model, tables=tables)
+    t_table = time.perf_counter() - t0
+    say(f"response table made ({t_table:.0f} s); threshold from {passes} defect-free tuning passes ...")
+    free = run_tuning(client, tuning_cases(nominal, 0, passes), model, nominal, refine=False, progress=say)
+    scores = [r["estimate"]["score"] for r in free if r["estimate"]]
+    failed_free = [r for r in free if r["error"]]
+    if len(scores) < 0.8 * passes:
+        raise ScenarioError("scenario", describe_scenario(nominal),
+                            f"a train and bridge the finder recognises on its own tuning passes ({len(failed_free)} of "
+                            f"{passes} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
+    threshold = tune.threshold_from_scores(scores)
+    model = dataclasses.replace(model, threshold=threshold)
+    say(f"threshold {threshold} (scores up to {max(scores):.2f}); calibration from {passes} tuning passes with an RSSI ...")
+    defect = run_tuning(client, tuning_cases(nominal, passes, 0), model, nominal, refine=True, progress=say)
+    k, f, stat_cover = calibrate.position_floors(defect)
+    model = dataclasses.replace(model, position_stat_factor=k, position_floor_m=f)
+    floor, coverage = calibrate.scale_floor_from(defect, model)
+    kinematics = calibrate.kinematics_calibration(free + defect)
+    model = dataclasses.replace(model, scale_floor=floor, kinematics_calibration=kinematics)
+    wall = time.perf_counter() - t0
+    n_refined = len(calibrate.refined(defect))
+    model = dataclasses.replace(model, provenance={
+        "built": f"python -m ttbi_inspect.offline.build_model on {describe_scenario(nominal)}: {wall:.0f} s "
+                 f"({len(client.scheduler_info().get('workers', {}))} Dask workers)",
+        "template": f"template defect, bands and priors from {template.made_for}",
+        "tables": f"response_table.make_tables ({t_table:.0f} s): " + ", ".join(
+            f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
+            for kind, t in tables.items()),
+        "threshold": f"{passes} defect-free tuning passes (tuning seed {cases.TUNING_SEED}, speed told up to "
+                     f"{100 * TUNING_PRIOR:g} % off, kinematics estimated): scores {min(scores):.2f}-{max(scores):.2f}, "
+                     f"{len(failed_free)} refused; threshold {tune.THRESHOLD_MARGIN} above the largest, rounded up "
+                     f"to {tune.THRESHOLD_STEP}",
+        "position_calibration": f"{n_refined} of {passes} tuning passes with an RSSI refined: k = {k}, f = {f:.4f} m "
+                                f"(the statistical interval alone held {_pct(stat_cover)})",
+        "scale_floor": f"{floor}: depth within 1 sigma {_pct(coverage.get('depth_within_1_sigma'))}, depth in its "
+                       f"95 % range {_pct(coverage.get('depth_in_range'))}, length {_pct(coverage.get('length_in_range'))}",
+        "kinematics_calibration": f"calibrate.kinematics_calibration on {kinematics.get('passes', 0)} tuning passes: "
+                                  f"speed error p90 {100 * kinematics.get('speed_error_p90', float('nan')):.3f} %, "
+                                  f"leading axle p90 {kinematics.get('x0_error_p90_m', float('nan')):.3f} m",
+    })
+    return model
+
+
+def _pct(value) -> str:
+    return "-" if value is None else f"{100 * value:.0f} %"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m ttbi_inspect.offline.build_model", description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", help="scenario YAML or bundled name (default: the calibrated deck, one car)")
+    p.add_argument("--cars", type=int, help="the number of cars of the train (default: the scenario's)")
+    p.add_argument("--template", help="the finder model whose template, bands and priors are kept (default: bundled)")
+    p.add_argument("--output", help="the model JSON to write (default: the cache, where the finder looks)")
+    p.add_argument("--tuning-passes", type=int, default=TUNING_PASSES)
+    p.add_argument("--workers", type=int)
+    p.add_argument("--scheduler")
+    args = p.parse_args(argv)
+    from ttbi_studies.execute import dask_client
+    try:
+        if args.tuning_passes < 10:
+            raise ScenarioError("--tuning-passes", args.tuning_passes, "at least 10")
+        if args.cars is not None and not 1 <= args.cars <= 50:
+            raise ScenarioError("--cars", args.cars, "a number of cars in 1..50")
+        scenario = target_scenario(args.scenario, args.cars)
+        template = load_model(args.template) if args.template else default_model()
+        with dask_client(args.scheduler, args.workers) as client:
+            model = build(scenario, client, template, args.tuning_passes,
+                          progress=lambda text: print(f"build_model: {text}", file=sys.stderr, flush=True))
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    path = model.save(args.output) if args.output else save_in_cache(model)
+    print(f"build_model: {model.made_for} -> {path}" + ("" if args.output else " (the cache)"), file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
