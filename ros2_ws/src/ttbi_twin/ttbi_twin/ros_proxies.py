@@ -17,7 +17,7 @@ Round trips are what sets the twin's speed, so there is one per time step (ttbi_
   or where no prediction follows (prescribed forces), does a commit go out on its own;
 - the link is a ``ServiceLink`` (the step services through rclpy's executor, waiting with
   ``spin_once``: docs/design.md, spin_until_future_complete slows down call after call) or a
-  ttbi_twin.lockstep_client.TopicLink (the same fields as raw bytes over a topic pair, no executor).
+  ttbi_twin.lockstep_client.TopicLink (the same request and response messages over a topic pair, no executor).
 A node that stops answering ends the run within ``call_timeout_s`` with ``PeerLost`` naming it.
 """
 
@@ -228,10 +228,11 @@ class VehicleProxy(_LockstepProxy):
         self.wheel_ids = local_model.wheel_ids
         self.car_ids = local_model.car_ids
         self.speed_mps = local_model.speed_mps
+        self.acceleration_mps2 = local_model.acceleration_mps2
         self.contact_kind = local_model.contact_kind
         self.wheel_radius_m = local_model.wheel_radius_m
         self.contact_stiffness_N_per_m = local_model.contact_stiffness_N_per_m
-        self.wheel_positions_m = local_model.wheel_positions_m      # kinematics: x(t) = x0 + v t
+        self.wheel_positions_m = local_model.wheel_positions_m      # kinematics: x(t) = x0 + v0 t + a t^2 / 2
 
     def static_wheel_loads_N(self, wheel_disp_m=None) -> np.ndarray:
         disp = float_array([]) if wheel_disp_m is None else float_array(wheel_disp_m)
