@@ -106,16 +106,16 @@ def peak_half_width_m(x_m: np.ndarray, z: np.ndarray, floor_m: float) -> float:
 
 def strikes_speed_mps(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics,
                       span_m: float, model: FinderModel, half_width: float = 0.05, step: float = 0.0002) -> float:
-    """The train's speed (m/s) that lines up an RSSI's strikes best: the comb's peak over the span
-    (and a little beyond it, so that the start's error is absorbed) for speeds train.speed_mps
-    (1 +- half_width). Only the defect's place relative to the train enters the strike times, so
+    """The train's speed at t = 0 (m/s) that lines up an RSSI's strikes best, its speed change kept:
+    the comb's peak over the span (and a little beyond it, so that the start's error is absorbed)
+    for speeds train.speed_mps (1 +- half_width). Only the defect's place relative to the train enters the strike times, so
     the speed comes out of the long axle spacings (17 m between a car's bogies) without the start."""
     bp = bandpassed(acc_mps2, fs_hz, model.band_hz)
     bp = bp / robust_sigma(bp)
     x = np.arange(-2.0, span_m + 2.0 + 1e-9, model.grid_step_m)
 
     def peak(v):
-        moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m)
+        moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m, train.acceleration_mps2)
         return float(coherent_comb(bp, float(t_s[0]), fs_hz, moved.axle_times_s(x), model.ring_s).max())
 
     speeds = train.speed_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, 10 * step))

@@ -106,7 +106,8 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
         # is kept, the start fitted again without the strikes, and the stages run again.
         excess = meas.acc_mps2 - smooth
         v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
-        again = estimate_kinematics(meas, base, TrainKinematics(v, train.x0_m, train.axle_offsets_m), run,
+        again = estimate_kinematics(meas, base, TrainKinematics(v, train.x0_m, train.axle_offsets_m,
+                                                                train.acceleration_mps2), run,
                                     keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0)
         again.twin_runs += train.twin_runs + 1
         again.note += "; the speed from the RSSI's strikes"
@@ -120,7 +121,7 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
         return est
     est.refinement = locate.refine(meas, det.x_m, base, train, model, run=run, smooth=smooth)
     est.size = size.estimate(model, est.refinement.band_scales, est.refinement.band_sigmas, est.refinement.kind,
-                             train.speed_mps * 3.6)
+                             train.strike_speed_mps(est.refinement.x_m) * 3.6)
     return est
 
 

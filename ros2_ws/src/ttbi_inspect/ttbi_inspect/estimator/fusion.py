@@ -157,7 +157,7 @@ def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.r
     first = [refined(r, None) for r in records]
     kind = fused_kind(records, first, x_f)
     refinements = [ref if ref.kind == kind else refined(rec, kind) for rec, ref in zip(records, first)]
-    speeds = [r.estimate.train.speed_mps * 3.6 for r in records]
+    speeds = [r.estimate.train.strike_speed_mps(ref.x_m) * 3.6 for r, ref in zip(records, refinements)]
     for rec, ref, v in zip(records, refinements, speeds):
         fused.at_fused.append(PassAtFused(rec.label, rec.time_s, v, ref,
                                           size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v)))

@@ -78,8 +78,24 @@ FINE_STEP = 0.0001
 """Relative speed steps of the searches, and the fine search's half-width."""
 ACCELERATIONS_MPS2 = (-1.0, 1.0)
 """The speed changes considered (m/s^2, from braking to accelerating)."""
-COARSE_ACCELERATION_STEP_MPS2 = 0.1
+RIDGE_ACCELERATION_STEP_MPS2 = 0.05
+RIDGE_HALF_WIDTH = 0.002
+RIDGE_STEP = 0.0002
+"""The search along the ridge of equal speed at mid-pass (ridge_pairs): accelerations in these
+steps, each with speeds +-RIDGE_HALF_WIDTH about the ridge in relative steps of RIDGE_STEP."""
+COARSE_ACCELERATION_STEP_MPS2 = 0.5
+COARSE_ACCELERATION_SPEED_STEP = 0.002
+COARSE_ACCELERATION_MIN_DURATION_S = 2.0
+"""Records longer than this (s) are searched first over speed changes too, in these steps (m/s^2)
+with speeds in these relative steps: a train braking at 0.5 m/s^2 over a 4 s record slows by 2
+m/s, more than the constant-speed search can follow."""
+ACCELERATION_MIN_GAIN = 0.5
+"""A speed change is kept only where it raises the fit's score (_match_score) by at least this
+much over the constant speed's; else the speed is taken as constant."""
 FINE_ACCELERATION_STEP_MPS2 = 0.01
+FINE_RIDGE_HALF_WIDTH = 0.0005
+"""The last search: accelerations +-RIDGE_ACCELERATION_STEP_MPS2 about the ridge's best in these
+steps, speeds +-FINE_RIDGE_HALF_WIDTH about the ridge in steps of FINE_STEP."""
 REFERENCE_LEAD_M = 10.0
 """The twin's reference pass starts this far before the measured one is thought to (m)."""
 
@@ -121,6 +137,12 @@ class TrainKinematics:
     def speed_at(self, t_s) -> np.ndarray:
         """The speed (m/s) at times ``t_s``."""
         return self.speed_mps + self.acceleration_mps2 * np.asarray(t_s, dtype=float)
+
+    def strike_speed_mps(self, x_m: float) -> float:
+        """The mean speed (m/s) the axles pass ``x_m`` with (at constant speed: the speed)."""
+        if self.acceleration_mps2 == 0.0:
+            return self.speed_mps
+        return float(np.nanmean(self.speed_at(self.axle_times_s([x_m])[0])))
 
     def to_json(self) -> dict:
         out = {"estimated": self.estimated, "speed_kmh": round(self.speed_mps * 3.6, 4),
@@ -227,47 +249,78 @@ def _reference(base: dict, meas: Measurement, v_ref: float, x_ref: float, x_end:
     return rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, low_band)
 
 
-def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, speeds, accelerations, whole_pass):
-    """For every (v, a): the measured record against the reference warped to the train's position,
-    correlated at every lag (FFT) in both bands; the lag is where their sum peaks (the sleeper
-    ringing repeats every sleeper spacing, the weight's response along the train's bogies: where
-    both agree is the one start), among the lags whose start lets the record hold the whole pass
-    (``whole_pass(v, a) -> (x0_min, x0_max)``, m). Returns (that sum per (a, v); of the best
-    (v, a): v, a, x0 (m) and the correlations of the low and the high band there)."""
+def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_pass):
+    """For every (v, a) of ``pairs``: the measured record against the reference warped to the
+    train's position, correlated at every lag (FFT) in both bands; the lag is where their sum peaks
+    (the sleeper ringing repeats every sleeper spacing, the weight's response along the train's
+    bogies: where both agree is the one start), among the lags whose start lets the record hold the
+    whole pass (``whole_pass(v, a) -> (x0_min, x0_max)``, m). Returns (that sum per pair; of the
+    best pair: the speed v0 at t = 0, a, x0 (m) and the correlations of the low and the high band
+    there; _start_at_lag).""" 
     t_ref, r_high, r_low = ref
     tt = t_s - t_s[0]
     n = tt.size
     fs = 1.0 / float(np.median(np.diff(t_s)))
-    lags = np.arange(-n + 1, n)
+    tau = np.arange(-n + 1, n) / fs
     norm_high, norm_low = np.sqrt(np.sum(m_high ** 2)), np.sqrt(np.sum(m_low ** 2))
-    corr = np.full((len(accelerations), len(speeds)), -np.inf)
+    corr = np.full(len(pairs), -np.inf)
     best = None
-    for ia, a in enumerate(accelerations):
-        for iv, v in enumerate(speeds):
-            s = (v * tt + 0.5 * a * tt * tt) / v_ref
-            c = {}
-            for band, m, r, norm in (("high", m_high, r_high, norm_high), ("low", m_low, r_low, norm_low)):
-                warped = np.column_stack([np.interp(s, t_ref, r[:, j], left=0.0, right=0.0) for j in range(r.shape[1])])
-                c[band] = sum(signal.correlate(m[:, j], warped[:, j], mode="full", method="fft")
-                              for j in range(m.shape[1])) / (norm * np.sqrt(np.sum(warped ** 2)) + 1e-30)
-            both = c["high"] + c["low"]
-            x0_min, x0_max = whole_pass(v, a)
-            x0_lags = x_ref - v_ref * lags / fs
-            both = np.where((x0_lags >= x0_min) & (x0_lags <= x0_max), both, -np.inf)
-            i = int(np.argmax(both))
-            if not np.isfinite(both[i]):
-                continue
-            corr[ia, iv] = both[i]
-            if best is None or corr[ia, iv] > best[0]:
-                best = (corr[ia, iv], v, a, i, both, c["low"][i], c["high"][i])
+    for k, (v, a) in enumerate(pairs):
+        s = (x_centre - x_ref + v * tt + 0.5 * a * tt * tt) / v_ref
+        c = {}
+        for band, m, r, norm in (("high", m_high, r_high, norm_high), ("low", m_low, r_low, norm_low)):
+            warped = np.column_stack([np.interp(s, t_ref, r[:, j], left=0.0, right=0.0) for j in range(r.shape[1])])
+            c[band] = sum(signal.correlate(m[:, j], warped[:, j], mode="full", method="fft")
+                          for j in range(m.shape[1])) / (norm * np.sqrt(np.sum(warped ** 2)) + 1e-30)
+        both = c["high"] + c["low"]
+        x0_min, x0_max = whole_pass(v, a)
+        x0_lags = _start_at_lag(x_centre, v, a, tau)[0]
+        both = np.where((x0_lags >= x0_min) & (x0_lags <= x0_max), both, -np.inf)
+        i = int(np.argmax(both))
+        if not np.isfinite(both[i]):
+            continue
+        corr[k] = both[i]
+        if best is None or corr[k] > best[0]:
+            best = (corr[k], v, a, i, both, c["low"][i], c["high"][i])
     if best is None:
         return corr, None, None, None, 0.0, 0.0
     _, v, a, i, both = best[:5]
     inside = 0 < i < both.size - 1 and np.all(np.isfinite(both[i - 1:i + 2]))
-    lag = lags[i] + (_parabola(both[i - 1:i + 2]) if inside else 0.0)
-    # m(t) ~ warped(t - lag / fs): the reference's train is at x_ref + v_ref (s - lag / fs) where the
-    # measured one is at x0 + v t + a t^2 / 2, so x0 = x_ref - v_ref lag / fs
-    return corr, v, a, x_ref - v_ref * lag / fs, best[5], best[6]
+    lag_s = tau[i] + ((_parabola(both[i - 1:i + 2]) / fs) if inside else 0.0)
+    x0, v0 = _start_at_lag(x_centre, v, a, lag_s)
+    return corr, v0, a, x0, best[5], best[6]
+
+
+def _start_at_lag(x_centre: float, v: float, a: float, lag_s):
+    """(x0, v0) of the measured train at t = 0 when it matches the warped reference at a lag of
+    ``lag_s`` (s): m(t) ~ r(s(t - lag)), the reference's train at s(t) where a train from x_centre
+    at v with a is at t, so the measured train is at x_centre + v (t - lag) + a (t - lag)^2 / 2,
+    which at t = 0 is x_centre - v lag + a lag^2 / 2 (m), moving at v - a lag (m/s)."""
+    lag = np.asarray(lag_s, dtype=float)
+    return x_centre - v * lag + 0.5 * a * lag * lag, v - a * lag
+
+
+def speed_grid(v_mps: float, half_width: float, step: float) -> np.ndarray:
+    """Speeds v_mps (1 + k step) for |k step| <= half_width (m/s)."""
+    return v_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, step))
+
+
+def constant_speed_pairs(v_mps: float, half_width: float, step: float) -> np.ndarray:
+    """(v, 0) pairs over speed_grid."""
+    return np.array([(v, 0.0) for v in speed_grid(v_mps, half_width, step)])
+
+
+def ridge_pairs(v_mps: float, a_centre: float, t_mid_s: float, accelerations, half_width: float,
+                step: float) -> np.ndarray:
+    """(v0, a) pairs along the ridge a constant-speed fit leaves: a train that fits at v_mps with
+    acceleration a_centre at t = 0 of the record has about the same speed at t_mid_s (where the
+    record's information is centred) with any other acceleration a, so v0 = v_mps + (a_centre - a)
+    t_mid_s, each with speeds (1 +- half_width) about it."""
+    out = []
+    for a in accelerations:
+        v0 = v_mps + (a_centre - a) * t_mid_s
+        out.extend((v, float(a)) for v in speed_grid(v0, half_width, step))
+    return np.array(out)
 
 
 def _match_score(peaks: tuple, meas: Measurement, bands: tuple) -> float:
@@ -302,40 +355,66 @@ def whole_pass_starts(span_m: float, last_offset_m: float, duration_s: float):
     return starts
 
 
-def _search(meas, base, v_start, half_width, step, accelerations, x_ref, x_end, sleeper_m, run, keep):
-    """One reference run at v_start and the warp search over v_start (1 +- half_width), on the
-    samples ``keep`` (high band, low band: the others set to zero after the band-passes), among
-    the starts that hold the whole pass."""
+@dataclass
+class _Prepared:
+    """What a warp search needs of one reference run: the measured bands, the reference's, the
+    bands themselves and the whole-pass rule."""
+    m_bands: tuple
+    ref: tuple
+    v_ref: float
+    x_ref: float
+    x_centre: float
+    bands: tuple
+    whole_pass: object
+
+
+def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper_m, run, keep) -> _Prepared:
+    """One reference run at v_ref from x_ref to x_end (lag 0: the measured train from x_centre), the measurement in the sleeper bands for
+    speeds v_ref (1 +- band_half_width) and the low band, on the samples ``keep`` (high band, low
+    band: the others set to zero after the band-passes)."""
     fs = meas.sample_rate_hz
-    high = sleeper_bands_hz(v_start, half_width, sleeper_m, fs)
+    high = sleeper_bands_hz(v_ref, band_half_width, sleeper_m, fs)
     low = low_band_hz(high, fs)
     m_bands = (_bands(meas.acc_mps2, fs, high) * keep[0], _band(meas.acc_mps2, fs, low) * keep[1])
-    ref = _reference(base, meas, v_start, x_ref, x_end, run, high, low)
-    speeds = v_start * (1.0 + np.arange(-half_width, half_width + 1e-12, step))
+    ref = _reference(base, meas, v_ref, x_ref, x_end, run, high, low)
     geometry = scenario_kinematics(base)
     whole_pass = whole_pass_starts(float(base["bridge"]["length_m"]), float(geometry.axle_offsets_m[-1]),
                                    float(meas.t_s[-1] - meas.t_s[0]))
-    corr, v, a, x0, c_low, c_high = _warp_search(meas.t_s, *m_bands, ref, v_start, x_ref, speeds, accelerations,
-                                                 whole_pass)
-    return corr, speeds, v, a, x0, (c_low, c_high), (high, low)
+    return _Prepared(m_bands, ref, v_ref, x_ref, x_centre, (high, low), whole_pass)
+
+
+def _search(meas, prepared: _Prepared, pairs):
+    """The warp search over ``pairs`` (v, a) against a prepared reference, among the starts that
+    hold the whole pass: (corr per pair, v, a, x0, (low, high) correlations, bands)."""
+    corr, v, a, x0, c_low, c_high = _warp_search(meas.t_s, *prepared.m_bands, prepared.ref, prepared.v_ref,
+                                                 prepared.x_ref, prepared.x_centre, pairs, prepared.whole_pass)
+    return corr, v, a, x0, (c_low, c_high), prepared.bands
+
+
+def mid_pass_time_s(span_m: float, x0_m: float, axle_offsets_m, speed_mps: float, duration_s: float) -> float:
+    """When the middle of the train is at midspan (s from the record's start, within it), for a
+    train at constant speed: where the record's information on the speed is centred."""
+    middle = x0_m + 0.5 * float(np.asarray(axle_offsets_m)[-1])
+    return float(np.clip((0.5 * span_m - middle) / speed_mps, 0.0, duration_s))
 
 
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
-                        run=twin_runs.run_accel, accelerations: bool = False,
+                        run=twin_runs.run_accel, accelerations: bool = True,
                         keep: tuple | None = None, half_width: float | None = None) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
-    line; None: from the deck's ringing envelope). ``keep``: the samples to fit, (high band, low
-    band) (default all; finder.py leaves out an RSSI's strikes and the deck's ringing after them,
-    which the twin's defect-free pass does not have);
+    line; None: from the deck's ringing envelope). ``accelerations``: a constant speed change is
+    fitted too (within ACCELERATIONS_MPS2; False: the speed is taken as constant). ``keep``: the
+    samples to fit, (high band, low band) (default all; finder.py leaves out an RSSI's strikes and
+    the deck's ringing after them, which the twin's defect-free pass does not have);
     ``half_width``: the searches' relative half-width about the prior's speed (default
-    COARSE_HALF_WIDTH, then FINE_HALF_WIDTH; 0: the prior's speed is kept and only the start and
-    the speed change are fitted). ScenarioError when no pass is recognised."""
+    COARSE_HALF_WIDTH, then FINE_HALF_WIDTH; 0: the prior's speed at mid-pass is kept and only the
+    start and the speed change are fitted). ScenarioError when no pass is recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
-    fs = meas.sample_rate_hz
     sleeper_m = float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    span_m = float(base["bridge"]["length_m"])
     geometry = scenario_kinematics(base)
     duration = float(meas.t_s[-1] - meas.t_s[0])
     x_guess = min(prior.x0_m if prior is not None else geometry.x0_m, 0.0)
@@ -343,33 +422,63 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
         v, half = prior.speed_mps, COARSE_HALF_WIDTH if half_width is None else half_width
     else:
         train_length = -float(geometry.axle_offsets_m[-1])
-        v, half = envelope_speed_mps(meas, float(base["bridge"]["length_m"]), train_length), ENVELOPE_HALF_WIDTH
-    a, x0, runs = 0.0, x_guess, 0
+        v, half = envelope_speed_mps(meas, span_m, train_length), ENVELOPE_HALF_WIDTH
+    a = prior.acceleration_mps2 if prior is not None and accelerations else 0.0
+    x0, runs = x_guess, 0
+    a_max = max(abs(x) for x in ACCELERATIONS_MPS2) if accelerations else 0.0
     if half > 0.0:
-        a_coarse = (np.arange(ACCELERATIONS_MPS2[0], ACCELERATIONS_MPS2[1] + 1e-9, COARSE_ACCELERATION_STEP_MPS2)
-                    if accelerations else np.array([0.0]))
         x_ref = x_guess - REFERENCE_LEAD_M
         x_end = x_guess + 1.1 * v * (1.0 + half) * duration + REFERENCE_LEAD_M
-        _, _, v, a, x0, peaks, bands = _search(meas, base, v, half, COARSE_STEP, a_coarse, x_ref, x_end, sleeper_m,
-                                               run, keep)
+        coarse = _prepare(meas, base, v, half, x_ref, x_guess, x_end + a_max * duration ** 2, sleeper_m, run, keep)
+        pairs = constant_speed_pairs(v, half, COARSE_STEP)
+        if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
+            # a long record: a train's speed may change by more than the search's step over it
+            pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
+                              for u in speed_grid(v, half, COARSE_ACCELERATION_SPEED_STEP)])
+        _, v, a, x0, peaks, bands = _search(meas, coarse, pairs)
         runs += 1
         _check_recognised(v, peaks, bands, meas, duration)
     # refine: the twin at the fitted speed, a finer search around it (with half_width 0: the speed kept)
-    a_fine = (a + np.arange(-0.1, 0.1 + 1e-9, FINE_ACCELERATION_STEP_MPS2)) if accelerations else np.array([0.0])
     x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
-    x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + abs(a) * duration ** 2
+    x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
-    corr_f, speeds_f, v, a, x0, peaks, bands = _search(meas, base, v, fine_half, FINE_STEP, a_fine, x_ref, x_end,
-                                                       sleeper_m, run, keep)
+    t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
+    fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep)
     runs += 1
+    if accelerations:
+        # along the ridge of equal speed at mid-pass, then a fine grid about its best point
+        ridge = ridge_pairs(v, a, t_mid, _steps(ACCELERATIONS_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
+                            min(fine_half, RIDGE_HALF_WIDTH), RIDGE_STEP)
+        _, v_r, a_r, _, peaks, bands = _search(meas, fine, ridge)
+        score_a = _check_recognised(v_r, peaks, bands, meas, duration)
+        _, _, _, _, peaks_0, _ = _search(meas, fine, ridge[np.abs(ridge[:, 1]) < 1e-9])
+        gain = score_a - _match_score(peaks_0, meas, bands)
+        accelerations = gain >= ACCELERATION_MIN_GAIN
+    if accelerations:
+        a_fine = a_r + _steps((-RIDGE_ACCELERATION_STEP_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
+                              FINE_ACCELERATION_STEP_MPS2)
+        a_fine = a_fine[(a_fine >= ACCELERATIONS_MPS2[0] - 1e-9) & (a_fine <= ACCELERATIONS_MPS2[1] + 1e-9)]
+        grid = ridge_pairs(v_r, a_r, t_mid, a_fine, min(fine_half, FINE_RIDGE_HALF_WIDTH), FINE_STEP)
+        corr_f, v, a, x0, peaks, bands = _search(meas, fine, grid)
+        corr_f = corr_f.reshape(a_fine.size, -1)
+        row = int(np.argmax(corr_f.max(axis=1)))
+        sigma_v = _half_width(grid[row * corr_f.shape[1]:(row + 1) * corr_f.shape[1], 0], corr_f[row])
+        sigma_a = _half_width(a_fine, corr_f.max(axis=1))
+    else:
+        pairs = constant_speed_pairs(v, fine_half, FINE_STEP)
+        corr_f, v, a, x0, peaks, bands = _search(meas, fine, pairs)
+        sigma_v, sigma_a = _half_width(pairs[:, 0], corr_f), None
     score = _check_recognised(v, peaks, bands, meas, duration)
-    sigma_v = _half_width(speeds_f, corr_f.max(axis=0))
-    sigma_a = _half_width(a_fine, corr_f.max(axis=1)) if accelerations else None
     note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
     return TrainKinematics(float(v), float(x0), geometry.axle_offsets_m, float(a), True, sigma_v,
                            float(sigma_v * duration + sleeper_m / 40.0), sigma_a, float(score), runs, note,
                            {} if prior is None else {"speed_kmh": round(prior.speed_mps * 3.6, 4),
                                                      "leading_axle_x0_m": round(prior.x0_m, 4)})
+
+
+def _steps(bounds: tuple, step: float) -> np.ndarray:
+    """bounds[0], bounds[0] + step, ..., bounds[1]."""
+    return bounds[0] + step * np.arange(int(round((bounds[1] - bounds[0]) / step)) + 1)
 
 
 def _check_recognised(v, peaks, bands, meas: Measurement, duration_s: float) -> float:

@@ -170,10 +170,12 @@ def _interval(taus, r, s2, i_best):
 
 
 def _scenario(base, train: TrainKinematics, t_end_s: float, stations, rate, rssi):
-    """The twin's run of ``base``'s train with ``train``'s speed and start, at least until t_end_s."""
+    """The twin's run of ``base``'s train with ``train``'s speed, speed change and start, at least
+    until t_end_s."""
     return twin_runs.variant(base, speed_kmh=train.speed_mps * 3.6, rssi=rssi, random_profile=None,
                              stations=stations, sample_rate_Hz=rate, start_m=train.x0_m,
-                             duration_s=twin_runs.duration_to_cover(base, train, t_end_s))
+                             duration_s=twin_runs.duration_to_cover(base, train, t_end_s),
+                             acceleration_mps2=train.acceleration_mps2)
 
 
 def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=twin_runs.run_accel) -> np.ndarray:
@@ -195,9 +197,7 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
     how far from x1_m the defect is sought (m)."""
     t_s, fs = meas.t_s, meas.sample_rate_hz
     rate = twin_runs.twin_rate_hz(fs)
-    # the speed the axles strike x1 with (for a train at constant speed: its speed)
-    v = (train.speed_mps if train.acceleration_mps2 == 0.0
-         else float(np.nanmean(train.speed_at(train.axle_times_s([x1_m])[0]))))
+    v = train.strike_speed_mps(x1_m)
     L = float(base["bridge"]["length_m"])
     template_l = model.template_length_m
     x1 = float(np.clip(x1_m, template_l, L - template_l))

@@ -18,6 +18,7 @@ import numpy as np
 from ttbi_common.scenario import load_scenario_file
 from ttbi_contact.runner.in_process import run_simulation
 from ttbi_contact.runner.simulation import build_simulation, resolve_scenario
+from ttbi_vehicle.longitudinal_motion import travel_m, travel_time_s
 from ttbi_vehicle.vehicle_scenario import parse_vehicle
 
 BASE_SCENARIO = "paper_calibrated_140kmh_rssi_quarter"
@@ -47,13 +48,14 @@ def base_scenario(name_or_path: str | None = None) -> dict:
 
 def variant(base: dict, *, cars: int | None = None, speed_kmh: float | None = None, rssi=None,
             random_profile: dict | None = None, stations=None, sample_rate_Hz: float | None = None,
-            start_m: float | None = None, duration_s: float | None = None) -> dict:
+            start_m: float | None = None, duration_s: float | None = None,
+            acceleration_mps2: float | None = None) -> dict:
     """A copy of ``base`` with the given changes. ``rssi``: None keeps the base's RSSI, [] makes the
     rail smooth, a list of {position_m, length_m, amplitude_m} sets them (amplitude < 0: cavity).
     ``random_profile``: the ``irregularities.random`` mapping (psd, seed, ...) or None for none.
     ``stations``: list of {name, position_m}. ``start_m``: the leading wheel's position at t = 0
     (m, <= 0); ``duration_s``: the run's length (s; default: until the last wheel is the run's end
-    gap past the bridge)."""
+    gap past the bridge); ``acceleration_mps2``: the train's constant speed change (m/s^2)."""
     s = copy.deepcopy(base)
     veh = s["vehicle"]
     if cars is not None:
@@ -62,6 +64,11 @@ def variant(base: dict, *, cars: int | None = None, speed_kmh: float | None = No
         veh["speed_kmh"] = float(speed_kmh)
     if start_m is not None:
         veh["leading_wheel_start_m"] = float(start_m)
+    if acceleration_mps2 is not None:
+        if acceleration_mps2 == 0.0:
+            veh.pop("acceleration_mps2", None)
+        else:
+            veh["acceleration_mps2"] = float(acceleration_mps2)
     if duration_s is not None:
         s.setdefault("run", {})["duration_s"] = float(duration_s)
     irr = dict(s.get("irregularities") or {})
@@ -94,7 +101,7 @@ def _cut_tracks(s: dict) -> None:
     end_gap = float(run.get("end_gap_m", 2.0))
     s["track"]["approach_length_m"] = math.ceil(length - x0 + TRACK_MARGIN_M)
     if run.get("duration_s") is not None:
-        x_end = x0 + vehicle.speed_mps * float(run["duration_s"])
+        x_end = x0 + travel_m(vehicle.speed_mps, vehicle.acceleration_mps2, float(run["duration_s"]))
         bridge_m = float(s["bridge"]["length_m"])
         s["track"]["exit_length_m"] = max(math.ceil(x_end - bridge_m + TRACK_MARGIN_M), math.ceil(TRACK_MARGIN_M))
     else:
@@ -119,12 +126,12 @@ def axle_layout(scenario: dict) -> tuple[float, np.ndarray]:
 
 
 def duration_to_cover(base: dict, train, t_end_s: float) -> float | None:
-    """The run length (s) a twin run of ``base``'s train with ``train``'s speed and start needs to
-    reach t_end_s, or None where the run's own end (the last wheel its end gap past the bridge)
-    comes no earlier."""
+    """The run length (s) a twin run of ``base``'s train with ``train``'s speed, speed change and
+    start needs to reach t_end_s, or None where the run's own end (the last wheel its end gap past
+    the bridge) comes no earlier."""
     bridge_m = float(base["bridge"]["length_m"])
     end_gap = float((base.get("run") or {}).get("end_gap_m", 2.0))
-    natural = (bridge_m + end_gap - float(train.axle_x0_m[-1])) / train.speed_mps
+    natural = travel_time_s(train.speed_mps, train.acceleration_mps2, bridge_m + end_gap - float(train.axle_x0_m[-1]))
     return None if natural >= t_end_s - 1e-9 else float(t_end_s)
 
 
