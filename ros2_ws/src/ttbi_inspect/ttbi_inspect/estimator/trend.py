@@ -10,7 +10,8 @@ linearly,
 
 through the twin's response table, with the table's error common to all passes
 (size.fused_negative_log_likelihood's likelihood, with a depth of its own for each pass). The
-negative log-likelihood is evaluated on a grid of d_0, r and l; the rate is where its profile
+negative log-likelihood is evaluated on a grid of d_0, r and l (the rates a second time on a finer
+grid about the best); the rate is where its profile
 over r is lowest, its standard error half the interval where the profile rises by 1/2, and the
 growth's one-sided p-value that of the likelihood-ratio statistic 2 (nll(r = 0) - nll(r_best))
 against chi-square with one degree of freedom, halved (the rate is tested in one direction;
@@ -33,6 +34,8 @@ GROWTH_ALPHA = 0.01
 is reported as growing)."""
 RATE_POINTS = 81
 """Rates on the grid: evenly spaced over +- the prior's depth range per the passes' time span."""
+FINE_RATE_POINTS = 41
+"""... and again this many within two of those steps about the lowest point of the profile."""
 DAY_S = 86400.0
 
 
@@ -100,12 +103,20 @@ def depth_trend(model: FinderModel, kind: str, scales: list, sigmas: list, speed
     if 0.0 not in rates:
         rates = np.sort(np.append(rates, 0.0))
     nll = trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, rates, length_grid)
+    # the profile again on a fine grid about its lowest point (FINE_RATE_POINTS within +- 2 steps)
+    j = int(np.argmin(nll.min(axis=(0, 2))))
+    step = float(rates[1] - rates[0]) if rates.size > 1 else span / float(np.ptp(t))
+    fine = np.linspace(rates[j] - 2.0 * step, rates[j] + 2.0 * step, FINE_RATE_POINTS)
+    fine = fine[~np.isin(fine, rates)]
+    nll = np.concatenate([nll, trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, fine, length_grid)],
+                         axis=1)
+    order = np.argsort(np.concatenate([rates, fine]))
+    rates, nll = np.concatenate([rates, fine])[order], nll[:, order, :]
     profile = nll.min(axis=(0, 2))
     j = int(np.argmin(profile))
     i, _, k = np.unravel_index(int(np.argmin(nll[:, j, :])), (depth_grid.size, 1, length_grid.size))
     within = np.nonzero(profile <= profile[j] + 0.5)[0]
-    step = float(rates[1] - rates[0])
-    sigma = max(0.5 * float(rates[within[-1]] - rates[within[0]]), 0.5 * step)
+    sigma = max(0.5 * float(rates[within[-1]] - rates[within[0]]), 0.5 * float(np.min(np.diff(rates))))
     j0 = int(np.nonzero(rates == 0.0)[0][0])
     statistic = max(2.0 * float(profile[j0] - profile[j]), 0.0)
     p = 0.5 * float(stats.chi2.sf(statistic, 1)) if rates[j] > 0.0 else 1.0 - 0.5 * float(stats.chi2.sf(statistic, 1))

@@ -80,7 +80,7 @@ def tuning_cases(scenario: dict, n_defect: int, n_free: int) -> list:
 def run_tuning(client, todo: list, model: FinderModel, nominal: dict, refine: bool = True, progress=None) -> list:
     """Every tuning case on the Dask client with ``model`` (cases.run_case), in case order."""
     from distributed import as_completed
-    shared = client.scatter([nominal], broadcast=True)[0]
+    shared = client.scatter([nominal], broadcast=True, hash=False)[0]
     futures = client.map(cases.run_case, todo, model=model, refine=refine, nominal=shared, pure=False)
     results = []
     for k, fut in enumerate(as_completed(futures), 1):

@@ -40,25 +40,46 @@ START_RANGE_M = (-6.0, -1.0)
 """Where the measured train's leading axle is when the record starts (m; the finder is told -2)."""
 
 
+BRIDGE_OFF_BOUNDS = {"E": 0.06, "density": 0.03, "damping_ratio": 0.01}
+"""``bridge_off="random"``: each case's true bridge has E and density off the scenario's by up to
+these fractions (either sign) and a damping ratio off by up to this much of critical."""
+
+
+def random_bridge_off(rng, nominal_damping_ratio: float = 0.02) -> dict:
+    """A true bridge within BRIDGE_OFF_BOUNDS of the nominal one (module doc)."""
+    b = BRIDGE_OFF_BOUNDS
+    return {"E": float(np.round(1.0 + rng.uniform(-b["E"], b["E"]), 4)),
+            "density": float(np.round(1.0 + rng.uniform(-b["density"], b["density"]), 4)),
+            "damping_ratio": float(np.round(nominal_damping_ratio + rng.uniform(-b["damping_ratio"], b["damping_ratio"]), 4))}
+
+
 def draw_cases(n_defect: int, n_free: int, seed: int, *, deck: str = DEFAULT_DECK, cars: int = 1,
-               span_m: float = 16.0, prior="exact", bridge_off: dict | None = None, prefix: str = "") -> list:
+               span_m: float = 16.0, prior="exact", bridge_off=None, acceleration_mps2: float = 0.0,
+               stations=None, prefix: str = "") -> list:
     """The cases, drawn from ``seed``: ``n_defect`` with an RSSI, then ``n_free`` without, of the
     ``deck`` scenario's bridge with ``cars`` cars (module doc). ``prior``: "exact", "none", or the
     largest relative error of the speed told (each case draws one of either sign and size between
-    half of it and it); ``bridge_off``: the true bridge's factors (module doc) or None."""
+    half of it and it); ``bridge_off``: the true bridge's factors (module doc), "random"
+    (random_bridge_off, each case its own) or None; ``acceleration_mps2``: each case brakes or
+    accelerates at this much (either sign, drawn) or runs at constant speed (0); ``stations``: the
+    1/8 points every case has (a bridge's installation; default each case draws 3 to 7)."""
     rng = np.random.default_rng(seed)
     cases = []
     for i in range(n_defect + n_free):
         defect = i < n_defect
         n_st = int(rng.integers(3, 8))
+        drawn = sorted(int(k) for k in rng.choice(np.arange(1, 8), n_st, replace=False))
         case = {"id": f"{prefix}{'d' if defect else 'f'}{i:03d}", "deck": deck, "cars": int(cars),
                 "speed_kmh": float(np.round(rng.uniform(60.0, 200.0), 1)),
                 "start_m": float(np.round(rng.uniform(*START_RANGE_M), 3)),
                 "profile": {"psd": str(rng.choice(PROFILES)), "seed": int(rng.integers(0, 2**31 - 1)),
                             "wavelength_range_m": [3.0, 50.0]},
-                "stations": sorted(int(k) for k in rng.choice(np.arange(1, 8), n_st, replace=False)),
+                "stations": drawn if stations is None else sorted(int(k) for k in stations),
                 "noise_mps2": float(np.round(np.exp(rng.uniform(np.log(0.005), np.log(0.05))), 4)),
-                "noise_seed": int(rng.integers(0, 2**31 - 1)), "rssi": None, "bridge_off": bridge_off}
+                "noise_seed": int(rng.integers(0, 2**31 - 1)), "rssi": None,
+                "bridge_off": random_bridge_off(rng) if bridge_off == "random" else bridge_off,
+                "acceleration_mps2": 0.0 if not acceleration_mps2 else
+                float(acceleration_mps2 if rng.random() < 0.5 else -acceleration_mps2)}
         if isinstance(prior, (int, float)) and not isinstance(prior, bool):
             size = rng.uniform(0.5, 1.0) * float(prior)
             case["prior"] = float(np.round(size if rng.random() < 0.5 else -size, 4))
@@ -109,7 +130,8 @@ def case_scenario(case: dict, nominal: dict | None = None) -> dict:
     L = float(base["bridge"]["length_m"])
     stations = [{"name": f"span_{k}_8", "position_m": k * L / 8.0} for k in case["stations"]]
     return twin_runs.variant(base, speed_kmh=case["speed_kmh"], rssi=[case["rssi"]] if case["rssi"] else [],
-                             random_profile=case["profile"], stations=stations, start_m=case["start_m"])
+                             random_profile=case["profile"], stations=stations, start_m=case["start_m"],
+                             acceleration_mps2=case.get("acceleration_mps2", 0.0))
 
 
 def prior_kinematics(case: dict, nominal: dict):
@@ -137,6 +159,19 @@ def measure(case: dict, nominal: dict | None = None) -> Measurement:
     return Measurement(rec.t_s, acc, stations)
 
 
+def kinematics_errors(case: dict, train, meas: Measurement, nominal: dict) -> dict:
+    """The estimated kinematics against the case's truth: the speed's relative error at mid-pass
+    (kinematics.mid_pass_time_s: where the record tells the speed) and the leading axle's error at
+    t = 0 (m), and the speed change estimated."""
+    from ..estimator.kinematics import mid_pass_time_s
+    v0, a = case["speed_kmh"] / 3.6, case.get("acceleration_mps2", 0.0)
+    t_mid = mid_pass_time_s(float(nominal["bridge"]["length_m"]), case["start_m"], train.axle_offsets_m, v0,
+                            float(meas.t_s[-1] - meas.t_s[0]))
+    return {"speed_error": float(train.speed_at(t_mid) / (v0 + a * t_mid) - 1.0),
+            "x0_error_m": float(train.x0_m - case["start_m"]), "acceleration_mps2": float(train.acceleration_mps2),
+            "estimated": bool(train.estimated)}
+
+
 def run_case(case: dict, model: FinderModel, refine: bool = True, train_given: bool = False,
              nominal: dict | None = None) -> dict:
     """Measure and inspect one case with ``model``; never raises (errors come back). The estimate as
@@ -148,10 +183,12 @@ def run_case(case: dict, model: FinderModel, refine: bool = True, train_given: b
             nominal = nominal_scenario(case["deck"], case["cars"])
         meas = measure(case, nominal)
         train = (scenario_kinematics(case_scenario(case, nominal)) if train_given else prior_kinematics(case, nominal))
-        est = estimate_pass(model, meas, train, float(nominal["bridge"]["length_m"]), nominal, refine=refine,
-                            train_given=train_given).to_json()
+        estimate = estimate_pass(model, meas, train, float(nominal["bridge"]["length_m"]), nominal, refine=refine,
+                                 train_given=train_given)
+        est = estimate.to_json()
         est.pop("stations", None)
-        return {"case": case, "estimate": est, "error": None, "wall_s": time.perf_counter() - t0}
+        return {"case": case, "estimate": est, "kinematics": kinematics_errors(case, estimate.train, meas, nominal),
+                "error": None, "wall_s": time.perf_counter() - t0}
     except Exception as exc:  # noqa: BLE001 - a failing case is a result of the study
         return {"case": case, "estimate": None, "error": f"{type(exc).__name__}: {exc}",
                 "wall_s": time.perf_counter() - t0}
