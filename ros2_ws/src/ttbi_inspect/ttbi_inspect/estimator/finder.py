@@ -29,7 +29,7 @@ from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, size, twin_runs
-from .kinematics import TrainKinematics, estimate_kinematics, scenario_kinematics
+from .kinematics import TrainKinematics, estimate_kinematics, mid_pass_time_s, scenario_kinematics
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
 
@@ -56,7 +56,7 @@ model's threshold: strikes that stand well above the noise)."""
 
 def strike_masks(train: TrainKinematics, x_m: float, t_s) -> tuple:
     """The samples the kinematics fit keeps with an RSSI at ``x_m`` (m), (high band, low band): in
-    the high band all but those within STRIKE_GUARD_S of an axle's strike, in the low band all."""
+    both all but those within STRIKE_GUARD_S of an axle's strike."""
     t = np.asarray(t_s, dtype=float)
     high = np.ones(t.size, dtype=bool)
     for strike in train.axle_times_s([x_m])[0]:
@@ -74,6 +74,43 @@ def calibrated(train: TrainKinematics, model: FinderModel) -> TrainKinematics:
     speed_sigma = None if train.speed_sigma_mps is None else train.speed_sigma_mps * cal.get("speed_sigma_factor", 1.0)
     x0_sigma = max(train.x0_sigma_m or 0.0, cal.get("x0_sigma_m", 0.0))
     return dataclasses.replace(train, speed_sigma_mps=speed_sigma, x0_sigma_m=x0_sigma)
+
+
+CLEANED_HALF_WIDTH = 0.01
+"""The last kinematics fit of a pass with a strong RSSI searches the speed +-1 % about the strikes'."""
+
+
+def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> TrainKinematics:
+    """The kinematics of a pass whose RSSI rings the deck strongly (STRIKES_MIN_SCORE): the RSSI's
+    response is not in the twin's defect-free pass the kinematics fit against, and pulls it (a
+    long or deep one by a sleeper spacing or more). So:
+
+    1. the strikes line up only at the train's speed: that speed (detect.strikes_speed_mps), the
+       start moved so that the train is where the first fit had it at mid-pass, and the start
+       fitted again without the strikes (strike_masks), within half a sleeper spacing;
+    2. with these kinematics the second stage fits the template to the RSSI, and the template's
+       whole response, so scaled, is taken off the record;
+    3. the kinematics fitted again on that record, the speed within CLEANED_HALF_WIDTH of the
+       strikes'."""
+    duration = float(meas.t_s[-1] - meas.t_s[0])
+    excess = meas.acc_mps2 - smooth
+    v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
+    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
+    x0 = train.x0_m + (train.speed_mps - v) * t_mid
+    half = 0.5 * float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, train.acceleration_mps2),
+                                 run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
+                                 x0_window_m=(x0 - half, x0 + half))
+    check_whole_pass(meas, struck, span_m)
+    smooth, det = _stages_one(model, meas, struck, span_m, base, run)
+    fitted = locate.refine(meas, det.x_m, base, struck, model, run=run, smooth=smooth)
+    rssi = locate.fitted_response(meas, base, struck, model, fitted, smooth, run)
+    cleaned = Measurement(meas.t_s, meas.acc_mps2 - rssi, meas.stations)
+    final = estimate_kinematics(cleaned, base, struck, run, half_width=CLEANED_HALF_WIDTH)
+    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1
+    final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
+    check_whole_pass(meas, final, span_m)
+    return final
 
 
 def _stages_one(model, meas, train, span_m, base, run):
@@ -101,18 +138,7 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     check_whole_pass(meas, train, span_m)
     smooth, det = _stages_one(model, meas, train, span_m, base, run)
     if estimate and det.score >= STRIKES_MIN_SCORE:
-        # An RSSI that rings the deck this much pulls the sleepers' fit (it is not in the twin's
-        # defect-free pass) but lines its own strikes up only at the train's speed: that speed
-        # is kept, the start fitted again without the strikes, and the stages run again.
-        excess = meas.acc_mps2 - smooth
-        v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
-        again = estimate_kinematics(meas, base, TrainKinematics(v, train.x0_m, train.axle_offsets_m,
-                                                                train.acceleration_mps2), run,
-                                    keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0)
-        again.twin_runs += train.twin_runs + 1
-        again.note += "; the speed from the RSSI's strikes"
-        check_whole_pass(meas, again, span_m)
-        train = again
+        train = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det)
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
     train = calibrated(train, model)
     est = PassEstimate(meas.stations, meas.sample_rate_hz, train, float(span_m), smooth is not None, det,

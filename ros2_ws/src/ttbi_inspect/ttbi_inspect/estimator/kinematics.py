@@ -85,10 +85,11 @@ RIDGE_STEP = 0.0002
 steps, each with speeds +-RIDGE_HALF_WIDTH about the ridge in relative steps of RIDGE_STEP."""
 COARSE_ACCELERATION_STEP_MPS2 = 0.5
 COARSE_ACCELERATION_SPEED_STEP = 0.002
-COARSE_ACCELERATION_MIN_DURATION_S = 2.0
+COARSE_ACCELERATION_MIN_DURATION_S = 3.0
 """Records longer than this (s) are searched first over speed changes too, in these steps (m/s^2)
 with speeds in these relative steps: a train braking at 0.5 m/s^2 over a 4 s record slows by 2
-m/s, more than the constant-speed search can follow."""
+m/s, more than the constant-speed search can follow (a one-car pass's record, at most about 2.6 s,
+is searched at constant speed first: its speed change is the ridge search's to find)."""
 ACCELERATION_MIN_GAIN = 0.5
 """A speed change is kept only where it raises the fit's score (_match_score) by at least this
 much over the constant speed's; else the speed is taken as constant."""
@@ -344,14 +345,17 @@ def _parabola(y3) -> float:
     return float(0.5 * (y3[0] - y3[2]) / den) if den != 0 else 0.0
 
 
-def whole_pass_starts(span_m: float, last_offset_m: float, duration_s: float):
+def whole_pass_starts(span_m: float, last_offset_m: float, duration_s: float, window_m: tuple | None = None):
     """(v, a) -> the leading axle's starts (x0_min, x0_max) (m) with which a record of
     ``duration_s`` holds the whole pass of a train whose last axle is ``last_offset_m`` (< 0)
     behind its first: the first axle not yet on the span at t = 0, the last off it at the end
     (finder.check_whole_pass refuses any other). It keeps the fit from a start one bogie or car
-    spacing off, where the forced response of a short train nearly repeats."""
+    spacing off, where the forced response of a short train nearly repeats. ``window_m``: the starts
+    held within it too (m)."""
+    lo_w, hi_w = window_m if window_m is not None else (-np.inf, np.inf)
+
     def starts(v: float, a: float) -> tuple:
-        return span_m - last_offset_m - (v * duration_s + 0.5 * a * duration_s ** 2), 0.0
+        return max(span_m - last_offset_m - (v * duration_s + 0.5 * a * duration_s ** 2), lo_w), min(0.0, hi_w)
     return starts
 
 
@@ -368,7 +372,8 @@ class _Prepared:
     whole_pass: object
 
 
-def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper_m, run, keep) -> _Prepared:
+def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper_m, run, keep,
+             x0_window_m: tuple | None = None) -> _Prepared:
     """One reference run at v_ref from x_ref to x_end (lag 0: the measured train from x_centre), the measurement in the sleeper bands for
     speeds v_ref (1 +- band_half_width) and the low band, on the samples ``keep`` (high band, low
     band: the others set to zero after the band-passes)."""
@@ -379,7 +384,7 @@ def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper
     ref = _reference(base, meas, v_ref, x_ref, x_end, run, high, low)
     geometry = scenario_kinematics(base)
     whole_pass = whole_pass_starts(float(base["bridge"]["length_m"]), float(geometry.axle_offsets_m[-1]),
-                                   float(meas.t_s[-1] - meas.t_s[0]))
+                                   float(meas.t_s[-1] - meas.t_s[0]), x0_window_m)
     return _Prepared(m_bands, ref, v_ref, x_ref, x_centre, (high, low), whole_pass)
 
 
@@ -400,7 +405,8 @@ def mid_pass_time_s(span_m: float, x0_m: float, axle_offsets_m, speed_mps: float
 
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
                         run=twin_runs.run_accel, accelerations: bool = True,
-                        keep: tuple | None = None, half_width: float | None = None) -> TrainKinematics:
+                        keep: tuple | None = None, half_width: float | None = None,
+                        x0_window_m: tuple | None = None) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
@@ -410,7 +416,9 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     the deck's ringing after them, which the twin's defect-free pass does not have);
     ``half_width``: the searches' relative half-width about the prior's speed (default
     COARSE_HALF_WIDTH, then FINE_HALF_WIDTH; 0: the prior's speed at mid-pass is kept and only the
-    start and the speed change are fitted). ScenarioError when no pass is recognised."""
+    start and the speed change are fitted); ``x0_window_m``: the leading axle's start at t = 0 held
+    within it (m; default anywhere the record holds the whole pass). ScenarioError when no pass is
+    recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
     sleeper_m = float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
@@ -429,7 +437,8 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     if half > 0.0:
         x_ref = x_guess - REFERENCE_LEAD_M
         x_end = x_guess + 1.1 * v * (1.0 + half) * duration + REFERENCE_LEAD_M
-        coarse = _prepare(meas, base, v, half, x_ref, x_guess, x_end + a_max * duration ** 2, sleeper_m, run, keep)
+        coarse = _prepare(meas, base, v, half, x_ref, x_guess, x_end + a_max * duration ** 2, sleeper_m, run, keep,
+                          x0_window_m)
         pairs = constant_speed_pairs(v, half, COARSE_STEP)
         if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
             # a long record: a train's speed may change by more than the search's step over it
@@ -443,7 +452,7 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
     t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
-    fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep)
+    fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep, x0_window_m)
     runs += 1
     if accelerations:
         # along the ridge of equal speed at mid-pass, then a fine grid about its best point

@@ -186,6 +186,17 @@ def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=t
                                    twin_runs.twin_rate_hz(meas.sample_rate_hz), [])), meas.t_s)
 
 
+def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, fitted: Refinement,
+                    smooth: np.ndarray, run=twin_runs.run_accel) -> np.ndarray:
+    """The deck's response (m/s^2, the measurement's samples) to the template defect of ``fitted``'s
+    kind at its position, scaled by its fitted scale: the twin's run with it less the defect-free
+    one, in the full band."""
+    amp = model.template_depth_m if fitted.kind == "bulge" else -model.template_depth_m
+    rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
+                        [{"position_m": fitted.x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
+    return fitted.scale * (_on_times(rec, meas.t_s) - smooth)
+
+
 def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, model: FinderModel,
            run=twin_runs.run_accel, smooth: np.ndarray | None = None, kind: str | None = None,
            half_width_m: float = SEARCH_HALF_WIDTH_M) -> Refinement:
