@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import json
 import dataclasses
 import sys
 import time
@@ -92,8 +93,9 @@ def run_tuning(client, todo: list, model: FinderModel, nominal: dict, refine: bo
 
 
 def build(scenario: dict, client, template: FinderModel | None = None, passes: int = TUNING_PASSES,
-          progress=None) -> FinderModel:
-    """The finder model of ``scenario`` (module doc), on the Dask client."""
+          progress=None, tuning_out: list | None = None) -> FinderModel:
+    """The finder model of ``scenario`` (module doc), on the Dask client; the tuning passes'
+    results appended to ``tuning_out`` if given."""
     say = progress or (lambda text: None)
     template = template or default_model()
     nominal = copy.deepcopy(scenario)
@@ -122,6 +124,8 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
     model = dataclasses.replace(model, position_stat_factor=k, position_floor_m=f)
     floor, coverage = calibrate.scale_floor_from(defect, model)
     kinematics = calibrate.kinematics_calibration(free + defect)
+    if tuning_out is not None:
+        tuning_out.extend(free + defect)
     model = dataclasses.replace(model, scale_floor=floor, kinematics_calibration=kinematics)
     wall = time.perf_counter() - t0
     n_refined = len(calibrate.refined(defect))
@@ -138,8 +142,9 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
                      f"to {tune.THRESHOLD_STEP}",
         "position_calibration": f"{n_refined} of {passes} tuning passes with an RSSI refined: k = {k}, f = {f:.4f} m "
                                 f"(the statistical interval alone held {_pct(stat_cover)})",
-        "scale_floor": f"{floor}: depth within 1 sigma {_pct(coverage.get('depth_within_1_sigma'))}, depth in its "
-                       f"95 % range {_pct(coverage.get('depth_in_range'))}, length {_pct(coverage.get('length_in_range'))}",
+        "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined tuning passes: {floor}; true depth in its "
+                       f"95 % range {_pct(coverage.get('depth_in_range'))}, length {_pct(coverage.get('length_in_range'))}, "
+                       f"depth within 1 sigma {_pct(coverage.get('depth_within_1_sigma'))}",
         "kinematics_calibration": f"calibrate.kinematics_calibration on {kinematics.get('passes', 0)} tuning passes: "
                                   f"speed error p90 {100 * kinematics.get('speed_error_p90', float('nan')):.3f} %, "
                                   f"leading axle p90 {kinematics.get('x0_error_p90_m', float('nan')):.3f} m",
@@ -158,6 +163,7 @@ def main(argv=None) -> int:
     p.add_argument("--template", help="the finder model whose template, bands and priors are kept (default: bundled)")
     p.add_argument("--output", help="the model JSON to write (default: the cache, where the finder looks)")
     p.add_argument("--tuning-passes", type=int, default=TUNING_PASSES)
+    p.add_argument("--tuning-output", help="write the tuning passes' cases and estimates to this JSON file")
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     args = p.parse_args(argv)
@@ -169,12 +175,17 @@ def main(argv=None) -> int:
             raise ScenarioError("--cars", args.cars, "a number of cars in 1..50")
         scenario = target_scenario(args.scenario, args.cars)
         template = load_model(args.template) if args.template else default_model()
+        tuning = []
         with dask_client(args.scheduler, args.workers) as client:
             model = build(scenario, client, template, args.tuning_passes,
-                          progress=lambda text: print(f"build_model: {text}", file=sys.stderr, flush=True))
+                          progress=lambda text: print(f"build_model: {text}", file=sys.stderr, flush=True),
+                          tuning_out=tuning)
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.tuning_output:
+        with open(args.tuning_output, "w") as f:
+            json.dump(tuning, f, indent=1, default=str)
     path = model.save(args.output) if args.output else save_in_cache(model)
     print(f"build_model: {model.made_for} -> {path}" + ("" if args.output else " (the cache)"), file=sys.stderr)
     return 0

@@ -10,10 +10,10 @@ are estimated):
   within locate.position_sigma = sqrt((k s_x)^2 + q^2 + f_x^2) and 95 % within twice that, s_x the
   statistical uncertainty (Delta chi^2 = 1), q the shift grid's: :func:`position_calibration`;
 - depth and length: the smallest relative floor f of the response table (SCALE_FLOOR_STEP steps)
-  with which the depth's 1-sigma interval holds DEPTH_COVERAGE_1_SIGMA of the tuning defects and
-  the 95 % ranges of depth and length RANGE_COVERAGE each: :func:`scale_floor_from` (the
-  posterior is not Gaussian, so the floor that puts 68 % of the sub-band scales within their
-  error, 0.07 on the bundled model's tuning set, leaves the depth's interval too narrow);
+  with which the 95 % ranges of depth and length hold RANGE_COVERAGE of the tuning defects each:
+  :func:`scale_floor_from` (the depth's 1-sigma coverage is reported, not sought: where a wheel
+  bridges a short cavity, or a long shallow one gives the response of a short deep one, the
+  depth is bounded on one side only and its posterior is far from Gaussian);
 - the train's kinematics: the factor on the speed's statistical half-width and the start's
   uncertainty that hold 68 % of the speed and start errors of all tuning passes:
   :func:`kinematics_calibration`.
@@ -29,8 +29,7 @@ from ..estimator import locate, size
 
 TARGET = 0.68
 TARGET_2_SIGMA = 0.95
-DEPTH_COVERAGE_1_SIGMA = 0.65
-RANGE_COVERAGE = 0.95
+RANGE_COVERAGE = 0.90
 SCALE_FLOOR_STEP = 0.05
 SCALE_FLOOR_MAX = 1.0
 
@@ -65,10 +64,14 @@ def refined(results: list) -> list:
 
 
 def scale_floor_from(results: list, model) -> tuple:
-    """(floor, its coverages): the smallest scale floor of the module doc, re-reading every refined
-    tuning case's sub-band scales with each candidate floor."""
+    """(floor, its coverages): the smallest scale floor (SCALE_FLOOR_STEP steps up to
+    SCALE_FLOOR_MAX) with which the true depths and lengths of the refined tuning cases lie in their
+    95 % ranges in RANGE_COVERAGE of them, re-reading every case's sub-band scales with each
+    candidate floor; where none does, the floor with the most of them in range (the depth's 1-sigma
+    coverage added as a tie-break; the smaller floor of equals). A larger floor than needed widens
+    every range and pulls the medians to the prior's middle."""
     ref = refined(results)
-    coverage = {}
+    best = None
     for f in np.arange(SCALE_FLOOR_STEP, SCALE_FLOOR_MAX + 1e-9, SCALE_FLOOR_STEP):
         hits = []
         for r in ref:
@@ -82,9 +85,12 @@ def scale_floor_from(results: list, model) -> tuple:
         share = np.mean(hits, axis=0) if hits else np.zeros(3)
         coverage = {"depth_within_1_sigma": float(share[0]), "depth_in_range": float(share[1]),
                     "length_in_range": float(share[2])}
-        if share[0] >= DEPTH_COVERAGE_1_SIGMA and share[1] >= RANGE_COVERAGE and share[2] >= RANGE_COVERAGE:
+        if share[1] >= RANGE_COVERAGE and share[2] >= RANGE_COVERAGE:
             return float(np.round(f, 6)), coverage
-    return float(SCALE_FLOOR_MAX), coverage
+        merit = share[1] + share[2] + 0.01 * share[0]
+        if best is None or merit > best[0] + 1e-12:
+            best = (merit, float(np.round(f, 6)), coverage)
+    return (best[1], best[2]) if best else (float(SCALE_FLOOR_MAX), {})
 
 
 def position_floors(results: list) -> tuple:

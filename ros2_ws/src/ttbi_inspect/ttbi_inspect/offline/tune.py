@@ -48,7 +48,8 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     with dask_client(args.scheduler, args.workers) as client:
-        results = build_model.run_tuning(client, build_model.tuning_cases(scenario, 0, args.runs), model, refine=False)
+        results = build_model.run_tuning(client, build_model.tuning_cases(scenario, 0, args.runs), model, scenario,
+                                         refine=False)
     scores = [r["estimate"]["score"] for r in results if r["estimate"]]
     print(json.dumps({"runs": args.runs, "scores": scores, "max": max(scores, default=None),
                       "threshold": threshold_from_scores(scores) if scores else None,
