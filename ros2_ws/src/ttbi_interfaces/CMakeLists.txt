@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/WheelRailForces.msg"
   "msg/InterfaceForce.msg"
   "msg/RssiEstimate.msg"
+  "msg/FusedRssiEstimate.msg"
   "srv/Handshake.srv"
   "srv/VehicleStep.srv"
   "srv/TrackBridgeStep.srv"

@@ -27,3 +27,6 @@ float64 length_min_m
 float64 length_max_m
 # Train speed used by the inspection, m/s.
 float64 speed_mps
+# Wall-clock UTC time at which the inspection node received the passage's last accelerometer
+# sample (when the pass ended, as the node saw it), s since the Unix epoch (1970-01-01 00:00 UTC).
+float64 pass_end_utc_s

@@ -19,6 +19,7 @@ CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 WHEEL_FORCES_TYPE = "ttbi_interfaces/msg/WheelRailForces"
 INTERFACE_FORCE_TYPE = "ttbi_interfaces/msg/InterfaceForce"
 RSSI_ESTIMATE_TYPE = "ttbi_interfaces/msg/RssiEstimate"
+FUSED_ESTIMATE_TYPE = "ttbi_interfaces/msg/FusedRssiEstimate"
 
 # --------------------------------------------------------------------------------------------
 # topics and services
@@ -29,6 +30,9 @@ INTERFACE_TOPIC = "/ttbi/bridge/interface_force"
 WHEEL_FORCE_TOPIC = "/ttbi/contact/wheel_rail_force"
 #: The inspection's RSSI estimate after each train passage (ttbi_interfaces/msg/RssiEstimate).
 RSSI_ESTIMATE_TOPIC = "/ttbi/inspect/estimate"
+#: The inspection's passes fused and the depth's trend over them, after each train passage
+#: (ttbi_interfaces/msg/FusedRssiEstimate).
+FUSED_ESTIMATE_TOPIC = "/ttbi/inspect/fused"
 
 #: Prefixes of the per-station and per-car topics (the station or car name follows).
 ACCEL_TOPIC_PREFIX = "/ttbi/bridge/accel/"
