@@ -9,15 +9,18 @@ middle of the evaluation's range. The runs are made once for the module.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
 
 from ttbi_io.bag import Rosbag2Writer
-from ttbi_io.constants import CLOCK_TOPIC, CLOCK_TYPE
+from ttbi_io.constants import (CLOCK_TOPIC, CLOCK_TYPE, FUSED_ESTIMATE_TOPIC, FUSED_ESTIMATE_TYPE, RSSI_ESTIMATE_TOPIC,
+                               RSSI_ESTIMATE_TYPE)
 from ttbi_io.sample_messages import clock_message
 from ttbi_inspect import inspect_bags as inspect_cli
 from ttbi_inspect.estimator import detect, twin_runs
@@ -42,10 +45,18 @@ def passes(tmp_path_factory):
     out = {"scenario": scenario, "root": root}
     for tag, rssi, seed in (("defect", [DEFECT], 11), ("smooth", [], 12)):
         rec = twin_runs.run_accel(twin_runs.variant(base, rssi=rssi))
+        out[tag + "_noise_free"] = rec.acc_mps2
         rec.acc_mps2 = twin_passes.add_node_noise(rec.acc_mps2, NOISE_MPS2, seed)
         out[tag] = twin_passes.write_accel_bag(root / tag, rec)
         out[tag + "_record"] = rec
     return out
+
+
+def noisy_pass(passes, tag: str, seed: int):
+    """The fixture's run ``tag`` with the node's noise drawn with ``seed`` (another pass of the
+    same train over the same rail: only the sensor noise differs)."""
+    return dataclasses.replace(passes[tag + "_record"],
+                               acc_mps2=twin_passes.add_node_noise(passes[tag + "_noise_free"], NOISE_MPS2, seed))
 
 
 def _inspect(args):
@@ -220,27 +231,45 @@ def _wait_for_line(procs, name, text, proc, deadline_s=600.0):
 
 
 LISTENER = """
-import json, math, sys, time
+import array, json, math, sys
 import rclpy
-from ttbi_interfaces.msg import RssiEstimate
-from ttbi_io.constants import RSSI_ESTIMATE_TOPIC
+from ttbi_io.msg_definitions import message_class
 rclpy.init()
-node = rclpy.create_node("estimate_listener")
-got = []
-fields = [f for f in RssiEstimate.get_fields_and_field_types() if f != "header"]
-def keep(m):
-    row = {f: getattr(m, f) for f in fields}
-    row = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
-    row.update(sec=m.header.stamp.sec, nanosec=m.header.stamp.nanosec, frame_id=m.header.frame_id)
-    got.append(row)
-    with open(sys.argv[1], "w") as f:
-        json.dump(got, f)
-    print("received", len(got), flush=True)
-node.create_subscription(RssiEstimate, RSSI_ESTIMATE_TOPIC, keep, 10)
+node = rclpy.create_node("inspect_listener")
+got = {}
+def plain(v):
+    if isinstance(v, (array.array, list, tuple)) or hasattr(v, "tolist"):
+        return [plain(x) for x in (v.tolist() if hasattr(v, "tolist") else v)]
+    return None if isinstance(v, float) and math.isnan(v) else v
+def keeper(topic, fields):
+    def keep(m):
+        row = {f: plain(getattr(m, f)) for f in fields}
+        row.update(sec=m.header.stamp.sec, nanosec=m.header.stamp.nanosec, frame_id=m.header.frame_id)
+        got.setdefault(topic, []).append(row)
+        with open(sys.argv[1], "w") as f:
+            json.dump(got, f)
+        print("received", topic, len(got[topic]), flush=True)
+    return keep
+for pair in sys.argv[2:]:                      # TYPE=TOPIC
+    type_name, topic = pair.split("=", 1)
+    cls = message_class(type_name)
+    fields = [f for f in cls.get_fields_and_field_types() if f != "header"]
+    node.create_subscription(cls, topic, keeper(topic, fields), 10)
 print("listening", flush=True)
 while True:
     rclpy.spin_once(node, timeout_sec=0.1)
 """
+
+
+def _listen(procs, tmp_path, env, *pairs):
+    """A listener process subscribed to each (type, topic); returns the JSON file it writes
+    ({topic: [message fields, NaN as null]} after every message) once it listens."""
+    (tmp_path / "listener.py").write_text(LISTENER)
+    received = tmp_path / "received.json"
+    procs.start("listener", [sys.executable, str(tmp_path / "listener.py"), str(received),
+                             *[f"{t}={topic}" for t, topic in pairs]], env)
+    _wait_for_line(procs, "listener", "listening", procs.procs["listener"])
+    return received
 
 
 def _replay(procs, name, bag, env, topics="/ttbi/bridge/accel/*"):
@@ -256,20 +285,18 @@ def test_live_node_estimates_a_replayed_pass(passes, procs, tmp_path):
     reason for a replayed pass of one station only."""
     from ros_processes import DomainIds, ros_env
     env = ros_env(DomainIds(first=61, blocks=2).fresh())
-    (tmp_path / "listener.py").write_text(LISTENER)
-    received = tmp_path / "received.json"
-    procs.start("listener", [sys.executable, str(tmp_path / "listener.py"), str(received)], env)
-    _wait_for_line(procs, "listener", "listening", procs.procs["listener"])
+    received = _listen(procs, tmp_path, env, (RSSI_ESTIMATE_TYPE, RSSI_ESTIMATE_TOPIC))
     node = procs.start("node", [sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args",
                                 "-p", f"scenario:={passes['scenario']}", "-p", "refine:=false",
                                 "-p", "idle_s:=3.0"], env)
+    before_utc = time.time()
     _replay(procs, "player", passes["defect"], env)
     line = _wait_for_line(procs, "node", "estimate: ", node)
     est = json.loads(line.split("estimate: ", 1)[1])
     assert est["pass"] == 1 and est["rssi_present"] is True
     assert abs(est["position_m"] - 5.0) < 0.5 and len(est["stations"]) == 7
-    _wait_for_line(procs, "listener", "received 1", procs.procs["listener"])
-    msg = json.loads(received.read_text())[0]
+    _wait_for_line(procs, "listener", f"received {RSSI_ESTIMATE_TOPIC} 1", procs.procs["listener"])
+    msg = json.loads(received.read_text())[RSSI_ESTIMATE_TOPIC][0]
     last = float(passes["defect_record"].t_s[-1])
     assert (msg["sec"], msg["nanosec"]) == divmod(int(round(last * 1e9)), 1_000_000_000)
     assert msg["frame_id"] == "bridge" and msg["pass_number"] == 1 and msg["error"] == ""
@@ -278,12 +305,140 @@ def test_live_node_estimates_a_replayed_pass(passes, procs, tmp_path):
     assert msg["position_sigma_m"] > 0 and msg["threshold"] == default_model().threshold
     assert msg["speed_mps"] == pytest.approx(140.0 / 3.6, rel=0.003)      # estimated from the signals
     assert msg["depth_m"] is None and msg["length_m"] is None and msg["kind"] == ""   # first stage only
+    assert before_utc < msg["pass_end_utc_s"] < time.time()          # when the node got the pass's last sample
     one = twin_passes.write_accel_bag(tmp_path / "one", passes["defect_record"], stations=["span_2_8"])
     _replay(procs, "player_one", one, env)
-    _wait_for_line(procs, "listener", "received 2", procs.procs["listener"])
-    msg = json.loads(received.read_text())[1]
+    _wait_for_line(procs, "listener", f"received {RSSI_ESTIMATE_TOPIC} 2", procs.procs["listener"])
+    msg = json.loads(received.read_text())[RSSI_ESTIMATE_TOPIC][1]
     assert msg["pass_number"] == 2 and "at least 2 accelerometer stations" in msg["error"]
     assert msg["rssi_present"] is False and msg["position_m"] is None and msg["score"] is None
+
+
+FUSED_SEEDS = (21, 22, 23)
+"""Noise seeds of the three passes the live node fuses (other than the fixture's 11 and 12)."""
+
+
+@pytest.mark.ros
+def test_live_node_fuses_its_history_of_replayed_passes(passes, procs, tmp_path):
+    """Three replayed passes of the 1.0 mm x 60 mm cavity at 5.0 m (the same run, the node's noise
+    drawn with three seeds): after each the node publishes the pass's RssiEstimate and then the
+    FusedRssiEstimate of the passes so far; after the third, three passes fused with the
+    position within 0.05 m of the truth, each pass's depth at the fused position with its time
+    (the pass's own pass_end_utc_s) and speed, and the trend over the three. Ctrl-C then stops
+    the node with exit status 0."""
+    from ros_processes import DomainIds, ros_env
+    env = ros_env(DomainIds(first=61, blocks=2).fresh())
+    received = _listen(procs, tmp_path, env, (RSSI_ESTIMATE_TYPE, RSSI_ESTIMATE_TOPIC),
+                       (FUSED_ESTIMATE_TYPE, FUSED_ESTIMATE_TOPIC))
+    node = procs.start("node", [sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args",
+                                "-p", f"scenario:={passes['scenario']}", "-p", "idle_s:=2.0"], env)
+    before_utc = time.time()
+    for k, seed in enumerate(FUSED_SEEDS, start=1):
+        bag = twin_passes.write_accel_bag(tmp_path / f"pass_{k}", noisy_pass(passes, "defect", seed))
+        _replay(procs, f"player_{k}", bag, env)
+    _wait_for_line(procs, "listener", f"received {FUSED_ESTIMATE_TOPIC} 3", procs.procs["listener"])
+    after_utc = time.time()
+    got = json.loads(received.read_text())
+    estimates, fused = got[RSSI_ESTIMATE_TOPIC], got[FUSED_ESTIMATE_TOPIC]
+    assert [m["pass_number"] for m in estimates] == [1, 2, 3] and all(m["error"] == "" for m in estimates)
+    ends = [m["pass_end_utc_s"] for m in estimates]
+    assert before_utc < ends[0] < ends[1] < ends[2] < after_utc
+    # one fused message after each pass, over the passes so far
+    assert [(m["passes_in_history"], m["passes_fused"], m["pass_numbers"]) for m in fused] == \
+        [(1, 1, [1]), (2, 2, [1, 2]), (3, 3, [1, 2, 3])]
+    assert [m["trend_passes"] for m in fused] == [0, 0, 3] and fused[1]["trend_rate_m_per_s"] is None
+    last = fused[2]
+    assert last["error"] == "" and last["frame_id"] == "bridge"
+    assert (last["sec"], last["nanosec"]) == divmod(int(round(ends[2] * 1e9)), 1_000_000_000)
+    assert last["rssi_present"] is True and last["score"] > last["threshold"] == default_model().threshold
+    assert abs(last["position_m"] - 5.0) < 0.05 and 0.0 < last["position_sigma_m"] < 0.05
+    assert abs(last["first_stage_position_m"] - 5.0) < 0.3 and last["kind"] == "cavity"
+    assert last["depth_min_m"] <= last["depth_m"] <= last["depth_max_m"] and last["depth_sigma_m"] > 0.0
+    assert last["length_min_m"] <= last["length_m"] <= last["length_max_m"]
+    # the history: each pass's time is its own estimate's, its speed the estimated one, its depth
+    # at the fused position within its own 95 % range
+    assert last["pass_end_utc_s"] == ends
+    assert last["pass_speed_mps"] == pytest.approx([m["speed_mps"] for m in estimates], rel=1e-12)
+    assert last["pass_speed_mps"] == pytest.approx([140.0 / 3.6] * 3, rel=0.003)
+    for k in range(3):
+        assert abs(last["pass_position_m"][k] - 5.0) < 0.1 and last["pass_position_sigma_m"][k] > 0.0
+        assert last["pass_depth_min_m"][k] <= last["pass_depth_m"][k] <= last["pass_depth_max_m"][k]
+        assert last["pass_depth_sigma_m"][k] > 0.0
+    # the trend over the three: one defect that does not change, so no growth at the 1 % level
+    # (in process with these seeds, p = 0.016-0.15 for the second pass anywhere between 5 % and
+    # 95 % of the way from the first to the third: never below the level)
+    assert last["trend_alpha"] == 0.01 and 0.0 <= last["trend_p_value"] <= 1.0
+    assert last["trend_rate_sigma_m_per_s"] > 0.0 and last["growing"] is False
+    assert last["trend_mean_utc_s"] == pytest.approx(np.mean(ends), abs=1e-6)
+    assert last["depth_min_m"] <= last["trend_depth_at_mean_m"] <= last["depth_max_m"]
+    logged = json.loads(_wait_for_line(procs, "node", '"passes_fused": 3', node).split("fused: ", 1)[1])
+    assert logged["fused_passes"] == ["1", "2", "3"] and logged["twin_runs"] >= 3
+    assert logged["position_m"] == pytest.approx(last["position_m"], rel=1e-12)
+    # a fourth pass, and Ctrl-C while it is being inspected: the node stops before its next twin
+    # run, publishes nothing of that pass after it said so, and exits with status 0
+    _replay(procs, "player_4", twin_passes.write_accel_bag(tmp_path / "pass_4", noisy_pass(passes, "defect", 24)), env)
+    _wait_for_line(procs, "node", "pass 4 ended at ", node)
+    assert procs.stop("node") == 0
+    log = procs.log("node")
+    assert "Traceback" not in log
+    if "stopping: pass 4 not finished" not in log:               # it was done before the signal came
+        assert '"passes_fused": 4' in log
+
+
+@pytest.mark.ros
+def test_live_node_refuses_bad_parameters(tmp_path):
+    """A history size below 1 and a pass count that is not a number: an error naming the
+    parameter, exit status 2, before the node subscribes to anything."""
+    from ros_processes import DomainIds, ros_env
+    env = ros_env(DomainIds(first=61, blocks=2).fresh())
+    for arg, text in (("history_size:=0", "error: history_size: got 0; a whole number of passes, at least 1"),
+                      ("fuse_max_passes:=many", "error: Trying to set parameter 'fuse_max_passes' to 'many' of type "
+                                                "'STRING', expecting type 'INTEGER'")):
+        proc = subprocess.run([sys.executable, "-m", "ttbi_inspect.inspect_node", "--ros-args", "-p", arg], env=env,
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 2 and text in proc.stderr, (arg, proc.returncode, proc.stderr)
+        assert "subscribed" not in proc.stdout + proc.stderr
+
+
+def test_history_keeps_history_size_and_fuses_the_most_recent_passes(passes):
+    """PassHistory on the first stages of four real passes (two with the cavity, two defect-free):
+    the oldest goes beyond history_size = 3, the fusion takes the most recent fuse_max_passes =
+    2, its comb is their combs' sum over sqrt(2), and its message carries what was fused; a
+    history size or pass count below 1 is refused naming the parameter."""
+    from ttbi_common.scenario import ScenarioError
+    from ttbi_inspect.estimator.finder import estimate_pass
+    from ttbi_inspect.estimator.fusion import PassRecord
+    from ttbi_inspect.estimator.measurement import Measurement
+    from ttbi_inspect.inspect_node import fused_message
+    from ttbi_inspect.pass_history import PassHistory
+    base = twin_runs.base_scenario(str(passes["scenario"]))
+    model = default_model()
+    history = PassHistory(model, history_size=3, fuse_max_passes=2, refine=False)
+    estimates = []
+    for k, (tag, seed) in enumerate((("defect", 31), ("smooth", 32), ("defect", 33), ("smooth", 34)), start=1):
+        rec = noisy_pass(passes, tag, seed)
+        meas = Measurement(rec.t_s, rec.acc_mps2, [{"name": n, "position_m": float(x)}
+                                                  for n, x in zip(rec.stations, rec.station_x_m)])
+        est = estimate_pass(model, meas, scenario_kinematics(base), 16.0)      # first stage, the scenario's train
+        estimates.append(est)
+        history.add(PassRecord(str(k), 1.0e9 + 60.0 * k, meas, base, est))
+    assert len(history) == 3 and [r.label for r in history.records] == ["2", "3", "4"]
+    fusion = history.fuse()
+    assert fusion.error == "" and fusion.twin_runs == 0 and fusion.trend is None
+    assert [r.label for r in fusion.records] == ["3", "4"] and fusion.passes_in_history == 3
+    z = (estimates[2].detection.comb + estimates[3].detection.comb) / np.sqrt(2.0)
+    assert np.allclose(fusion.fused.comb, z, rtol=1e-12, atol=0.0)
+    assert fusion.fused.score == pytest.approx(float(z.max()), rel=1e-12)
+    msg = fused_message(fusion)
+    assert (msg.passes_in_history, msg.passes_fused, list(msg.pass_numbers)) == (3, 2, [3, 4])
+    assert list(msg.pass_end_utc_s) == [1.0e9 + 180.0, 1.0e9 + 240.0]
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (1_000_000_240, 0)
+    assert msg.first_stage_position_m == fusion.fused.first_stage_x_m and msg.score == fusion.fused.score
+    assert np.isnan(msg.position_m) and np.isnan(msg.depth_m) and msg.kind == "" and msg.trend_passes == 0
+    assert np.all(np.isnan(msg.pass_depth_m)) and len(msg.pass_depth_m) == 2 and np.isnan(msg.trend_rate_m_per_s)
+    for name, value in (("history_size", 0), ("fuse_max_passes", 0), ("fuse_max_passes", 2.5)):
+        with pytest.raises(ScenarioError, match=f"^{name}: got {value}; a whole number of passes, at least 1"):
+            PassHistory(model, **{"history_size": 3, "fuse_max_passes": 2, name: value})
 
 
 def test_estimate_message_of_a_refined_pass():
@@ -302,7 +457,8 @@ def test_estimate_message_of_a_refined_pass():
                          np.zeros((3, 3)), np.zeros((3, 3)))
     train = layout_kinematics(40.0, [-2.0, -4.5, -19.3, -21.8])
     est = PassEstimate([], 1000.0, train, 16.0, True, detection, refinement, size, background_runs=1)
-    msg = estimate_message(est, 3, 1.25)
+    msg = estimate_message(est, 3, 1.25, end_utc_s=1.8e9 + 0.5)
+    assert msg.pass_end_utc_s == 1.8e9 + 0.5
     assert (msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id) == (1, 250_000_000, "bridge")
     assert (msg.pass_number, msg.error, msg.rssi_present, msg.kind) == (3, "", True, "cavity")
     assert (msg.position_m, msg.position_sigma_m, msg.depth_m, msg.depth_sigma_m) == (5.01, 0.004, 8e-4, 1e-4)
@@ -313,5 +469,6 @@ def test_estimate_message_of_a_refined_pass():
     none = estimate_message(free, 4, 0.0)
     assert not none.rssi_present and none.score == 2.1 and none.kind == ""
     assert np.isnan(none.position_m) and np.isnan(none.depth_m) and np.isnan(none.length_min_m)
+    assert np.isnan(none.pass_end_utc_s)                   # a message not made by the node: no pass time
     refused = estimate_message(None, 5, 0.0, "bag./ttbi/bridge/accel/*: got ['span_2_8']; at least 2 stations")
     assert refused.error.startswith("bag./ttbi/bridge/accel/*") and np.isnan(refused.score) and not refused.rssi_present
