@@ -301,11 +301,27 @@ def test_page_follows_the_live_twin(procs, page, tmp_path):
 REPLAY_S = 0.3          # simulated s of the default scenario: the train onto the span, two axles over the RSSI
 
 
-ESTIMATE_PUBLISHER = r'''
+DAY_S = 86400.0
+T0_UTC_S = 1797746400.0           # 2026-12-20 06:00 UTC
+FUSED = {                         # three passes a day apart, the cavity 0.15 mm deeper each day
+    "passes_in_history": 3, "passes_fused": 3, "rssi_present": True, "score": 21.5, "threshold": 6.0,
+    "first_stage_position_m": 4.02, "position_m": 4.012, "position_sigma_m": 0.004, "kind": "cavity",
+    "depth_m": 0.96e-3, "depth_sigma_m": 0.07e-3, "depth_min_m": 0.83e-3, "depth_max_m": 1.10e-3,
+    "length_m": 0.060, "length_min_m": 0.030, "length_max_m": 0.150,
+    "trend_passes": 3, "trend_rate_m_per_s": 0.15e-3 / DAY_S, "trend_rate_sigma_m_per_s": 0.04e-3 / DAY_S,
+    "trend_p_value": 0.0021, "trend_alpha": 0.01, "growing": True,
+    "trend_depth_at_mean_m": 0.95e-3, "trend_mean_utc_s": T0_UTC_S + DAY_S,
+    "pass_numbers": [4, 5, 6], "pass_end_utc_s": [T0_UTC_S, T0_UTC_S + DAY_S, T0_UTC_S + 2 * DAY_S],
+    "pass_speed_mps": [38.9, 38.6, 39.2], "pass_position_m": [4.01, 4.014, 4.011],
+    "pass_position_sigma_m": [0.006, 0.007, 0.005], "pass_depth_m": [0.80e-3, 0.95e-3, 1.10e-3],
+    "pass_depth_sigma_m": [0.10e-3, 0.12e-3, 0.08e-3], "pass_depth_min_m": [0.6e-3, 0.7e-3, 0.9e-3],
+    "pass_depth_max_m": [1.0e-3, 1.2e-3, 1.3e-3],
+}
+ESTIMATE_PUBLISHER = f"FUSED = {FUSED!r}\n" + r'''
 import sys, time
 import rclpy
-from ttbi_interfaces.msg import RssiEstimate
-from ttbi_io.constants import RSSI_ESTIMATE_TOPIC
+from ttbi_interfaces.msg import FusedRssiEstimate, RssiEstimate
+from ttbi_io.constants import FUSED_ESTIMATE_TOPIC, RSSI_ESTIMATE_TOPIC
 rclpy.init()
 node = rclpy.create_node("estimate_source")
 pub = node.create_publisher(RssiEstimate, RSSI_ESTIMATE_TOPIC, 10)
@@ -315,11 +331,59 @@ msg.pass_number, msg.error, msg.rssi_present, msg.score, msg.threshold = 1, "", 
 msg.position_m, msg.position_sigma_m, msg.kind = 4.01, 0.03, "cavity"
 msg.depth_m, msg.depth_sigma_m, msg.length_m, msg.length_min_m, msg.length_max_m = 1.5e-3, 2e-4, 0.06, 0.04, 0.11
 msg.speed_mps = 38.9
+fused_pub = node.create_publisher(FusedRssiEstimate, FUSED_ESTIMATE_TOPIC, 10)
+fused = FusedRssiEstimate()
+fused.header.stamp.sec, fused.header.frame_id = int(FUSED["pass_end_utc_s"][-1]), "bridge"
+for name, value in FUSED.items():
+    setattr(fused, name, value)
 print("publishing", flush=True)
-while rclpy.ok():                 # until stopped: the dashboard subscribes once it has seen the topic
+while rclpy.ok():                 # until stopped: the dashboard subscribes once it has seen the topics
     pub.publish(msg)
+    fused_pub.publish(fused)
     rclpy.spin_once(node, timeout_sec=0.2)
 '''
+
+
+def assert_history_shown(page):
+    """The history plot of FUSED: each pass's point where its time and depth are on the plot's
+    axes (to a tenth of a pixel) and drawn there in the points' colour, its error bar 2 sigma
+    long, the trend line from 0.80 to 1.10 mm drawn in red (growing), and the verdict in words."""
+    wait_text(page, "#fused-info", "^Fused over 3 of 3 passes kept \\(passes 4\u20136\\): cavity at x = 4\\.012 "
+              "\u00b1 0\\.004 m, 0\\.96 \u00b1 0\\.07 mm deep \\(95 %: 0\\.83\u20131\\.10 mm\\), 60 mm long "
+              "\\(score 21\\.50 / 6\\.00\\)$", timeout_ms=300_000)
+    assert page.locator("#trend-info").inner_text() == ("Trend over 3 passes: +0.150 \u00b1 0.040 mm/day, GROWING "
+                                                        "(p = 0.0021; growth when p < 0.01)")
+    assert "growing" in page.get_attribute("#trend-info", "class").split()
+    page.wait_for_function("window.ttbi.historyPlot && window.ttbi.historyPlot.points.length === 3", timeout=30_000)
+    plot = page.evaluate("window.ttbi.historyPlot")
+    box = plot["box"]
+
+    def t_at(x):
+        return plot["t0"] + (x - box["left"]) / box["pw"] * (plot["t1"] - plot["t0"])
+
+    def d_at(y):                                                       # mm
+        return plot["lo"] + (box["top"] + box["ph"] - y) / box["ph"] * (plot["hi"] - plot["lo"])
+
+    px_per_mm = box["ph"] / (plot["hi"] - plot["lo"])
+    s_per_px = (plot["t1"] - plot["t0"]) / box["pw"]
+    for p, t, d, sd, n in zip(plot["points"], FUSED["pass_end_utc_s"], FUSED["pass_depth_m"],
+                              FUSED["pass_depth_sigma_m"], FUSED["pass_numbers"]):
+        assert p["pass"] == n and p["t"] == t and p["d"] == pytest.approx(d * 1e3, rel=1e-12)
+        assert abs(t_at(p["x"]) - t) < 0.1 * s_per_px and abs(d_at(p["y"]) - d * 1e3) < 0.1 / px_per_mm
+        assert p["yBottom"] - p["yTop"] == pytest.approx(2 * sd * 1e3 * px_per_mm, rel=1e-9)
+    trend = plot["trend"]
+    assert trend["d0"] == pytest.approx(0.80, rel=1e-9) and trend["d1"] == pytest.approx(1.10, rel=1e-9)
+    assert abs(d_at(trend["y0"]) - 0.80) < 1e-9 and abs(d_at(trend["y1"]) - 1.10) < 1e-9
+    # what the canvas holds there: the points in their yellow, the line between them in red
+    colours = page.evaluate("""([pts, line]) => { const cv = document.getElementById('history-canvas');
+        const ctx = cv.getContext('2d'), r = window.devicePixelRatio || 1;
+        const at = (x, y) => Array.from(ctx.getImageData(Math.round(x * r), Math.round(y * r), 1, 1).data);
+        return {points: pts.map(p => at(p.x, p.y)),
+                line: [-1, 0, 1].map(dy => at(0.75 * line.x0 + 0.25 * line.x1, 0.75 * line.y0 + 0.25 * line.y1 + dy))}; }""",
+                           [plot["points"], trend])
+    for rgba in colours["points"]:
+        assert rgba[:3] == [250, 204, 21], rgba                        # #facc15
+    assert any(rgba[0] > 180 and rgba[1] < 120 and rgba[2] < 120 for rgba in colours["line"]), colours["line"]   # #ef4444
 
 
 def entry_and_rssi_times(run: Path, rssi_x: float) -> tuple[float, list]:
@@ -387,6 +451,8 @@ def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenari
     procs.start("estimate", [sys.executable, "-c", ESTIMATE_PUBLISHER], ros_env(domain))
     wait_text(page, "#estimate-info", "cavity 1\\.50 \u00b1 0\\.20 mm deep at x = 4\\.010 \u00b1 0\\.030 m", timeout_ms=300_000)
     assert page.evaluate("window.ttbi.frame.estimate.pass_number") == 1
+    # and its passes fused: the history plot with the trend, the verdict in words
+    assert_history_shown(page)
     # scrub to the first axle over the RSSI: the train drawn there
     page.click("#pause-btn")
     set_slider(page, round(t_rssi[0], 4))
@@ -416,6 +482,9 @@ def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenari
     assert frame["bridge_length_m"] == pytest.approx(16.0)         # from the new stations (L/9 .. 8L/9)
     wait_text(page, "#estimate-info", "none yet")
     assert page.get_attribute("#pause-btn", "data-follow") == "true"          # a new run is followed live
+    # the passes fused are not the run's: the history stays
+    assert page.evaluate("window.ttbi.fused.pass_numbers") == [4, 5, 6]
+    assert page.locator("#fused-info").inner_text().startswith("Fused over 3 of 3 passes kept")
     assert page.errors == []
 
 

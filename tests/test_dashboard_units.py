@@ -323,6 +323,23 @@ def test_interface_force_estimate_and_deflection_histories_in_the_frame():
     assert agg.frame(Cursor())["estimate"] is None
 
 
+def test_fused_estimate_kept_across_runs_and_sent_when_new():
+    """The inspection's fused estimate goes to a browser once per message (a new browser gets the
+    latest), and a new run keeps it: its passes are earlier runs."""
+    agg = Aggregator(window_s=1.0, buckets=100)
+    browser = Cursor()
+    assert agg.frame(browser)["fused"] is None                   # the first frame says there is none
+    assert "fused" not in agg.frame(browser)
+    agg.set_fused({"passes_fused": 2, "pass_numbers": [1, 2], "pass_depth_m": [8e-4, None]})
+    assert agg.frame(browser)["fused"]["pass_numbers"] == [1, 2]
+    assert "fused" not in agg.frame(browser)
+    agg.add_interface(1.0, 1.0)
+    agg.add_interface(0.0, 1.0)                                  # a new run
+    f = agg.frame(browser)
+    assert f["full"] and f["fused"]["pass_depth_m"] == [8e-4, None] and f["estimate"] is None
+    assert agg.frame(Cursor())["fused"]["passes_fused"] == 2     # a browser that opens the page later
+
+
 def test_analysis_gives_the_en1990_filtered_peak_spectrum_and_exceedances():
     from ttbi_dashboard.analysis import AnalysisWorker, run_csv
     from ttbi_record.signals import sensor_figures

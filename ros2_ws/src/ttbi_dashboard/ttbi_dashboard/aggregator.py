@@ -16,7 +16,10 @@ frame, however fast the twin runs:
 - the last wheel positions and forces (where the train is), the train's speed, and the times at
   which the train entered and left the span and each wheel passed an RSSI (``events``);
 - the scenario (``scenario_info``), while the run's stations are the scenario's, and the
-  inspection's latest RSSI estimate.
+  inspection's latest RSSI estimate;
+- the inspection's latest fused estimate (ttbi_interfaces/FusedRssiEstimate: its passes so far
+  fused, each pass's depth at the fused position and the depth's trend), kept across runs (each
+  train of a twin is a run of its own) and sent to a browser only when it changed.
 
 A frame for one browser holds only the buckets that changed since that browser's last frame
 (its ``Cursor``), at most ``MAX_BUCKETS_PER_FRAME`` per series: a browser that was too slow for
@@ -71,6 +74,13 @@ class AccelChannel:
         self.last_t = None
         self.last = None
 
+    def set_fused(self, fused: dict) -> None:
+        """The inspection's latest fused estimate over its passes (the fields of
+        ttbi_interfaces/FusedRssiEstimate, arrays as lists); kept when a new run starts."""
+        with self.lock:
+            self.fused = dict(fused)
+            self.fused_seq += 1
+
     def reset_stats(self) -> None:
         self.n = 0
         self.sumsq = 0.0
@@ -92,6 +102,7 @@ class Cursor:
     frames: int = 0
     analysis_seq: int = -1
     events_seq: int = -1
+    fused_seq: int = -1
 
 
 class Aggregator:
@@ -131,6 +142,8 @@ class Aggregator:
         self.decode_errors = 0
         self.analysis = None                            # analysis.analyse() of the run, set by its worker
         self.analysis_seq = 0
+        self.fused = None                               # the latest FusedRssiEstimate's fields: not a run's
+        self.fused_seq = 0
 
     # ------------------------------------------------------------------ run state
     def _new_series(self) -> BucketSeries:
@@ -359,6 +372,13 @@ class Aggregator:
         with self.lock:
             self.estimate = dict(estimate)
 
+    def set_fused(self, fused: dict) -> None:
+        """The inspection's latest fused estimate over its passes (the fields of
+        ttbi_interfaces/FusedRssiEstimate, arrays as lists); kept when a new run starts."""
+        with self.lock:
+            self.fused = dict(fused)
+            self.fused_seq += 1
+
     def reset_stats(self) -> None:
         """Peak, RMS and counters start again (the traces stay)."""
         with self.lock:
@@ -429,6 +449,7 @@ class Aggregator:
                 cursor.sent = {}
                 cursor.analysis_seq = -1
                 cursor.events_seq = -1
+                cursor.fused_seq = -1
             head = self.head_t
             out = {"type": "frame", "epoch": self.epoch, "full": full, "seq": cursor.frames,
                    "server_time": time.time(), "head_t": head, "clock_t": self.clock_t, "dt": self.dt,
@@ -455,6 +476,9 @@ class Aggregator:
             if cursor.analysis_seq != self.analysis_seq:
                 out["analysis"] = self.analysis            # None: the run has none yet
                 cursor.analysis_seq = self.analysis_seq
+            if cursor.fused_seq != self.fused_seq:        # the fused estimate and its passes, when new
+                out["fused"] = self.fused
+                cursor.fused_seq = self.fused_seq
             out["interface"] = {"t": self.interface_t, "total_n": self.interface_n, "max_n": self.interface_max,
                                 "max_t": self.interface_max_t,
                                 "series": self._series_out(self.interface_series, "i", cursor, 1e-3, 3)}

@@ -13,7 +13,9 @@ Python message), reliable and transient-local (a dashboard that joins a running 
 recent history; it never slows the twin: the twin's writers keep the last 5000 and do not wait).
 
 It also takes the inspection's estimate from /ttbi/inspect/estimate once that topic is
-ttbi_interfaces/RssiEstimate (reliable, volatile: it matches any reliable writer).
+ttbi_interfaces/RssiEstimate, and its passes fused with the depth's trend from /ttbi/inspect/fused
+once that one is ttbi_interfaces/FusedRssiEstimate (both reliable, volatile: they match any
+reliable writer).
 
 Aggregation (aggregator.py) runs in the callbacks, under a lock; the analysis of the run
 (analysis.py: EN 1990 verdict, spectra, exceedances) in a thread of its own; the web server

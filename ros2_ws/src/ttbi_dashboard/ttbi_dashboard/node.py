@@ -10,12 +10,12 @@ from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
-from ttbi_interfaces.msg import InterfaceForce, RssiEstimate, WheelRailForces
+from ttbi_interfaces.msg import FusedRssiEstimate, InterfaceForce, RssiEstimate, WheelRailForces
 from ttbi_io.cdr import (CdrError, decode_clock, decode_imu_z, decode_interface_force, decode_point_stamped,
                          decode_stamp, decode_wheel_rail_forces)
 from ttbi_contact.assessment.en1990 import EN1990_BALLASTED_LIMIT_MPS2
-from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, CLOCK_TOPIC, CLOCK_TYPE, DISPLACEMENT_TOPIC_PREFIX, IMU_TYPE,
-                               INTERFACE_FORCE_TYPE, INTERFACE_TOPIC, POINT_TYPE, RSSI_ESTIMATE_TOPIC,
+from ttbi_io.constants import (ACCEL_TOPIC_PREFIX, CLOCK_TOPIC, CLOCK_TYPE, DISPLACEMENT_TOPIC_PREFIX,
+                               FUSED_ESTIMATE_TOPIC, FUSED_ESTIMATE_TYPE, IMU_TYPE, INTERFACE_FORCE_TYPE, INTERFACE_TOPIC, POINT_TYPE, RSSI_ESTIMATE_TOPIC,
                                RSSI_ESTIMATE_TYPE, TTBI_TOPIC_PREFIX, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, sensor_qos)
 from ttbi_io.msg_definitions import MessageTypeError, message_class
 from ttbi_io.rclpy_waitset import take_raw_held
@@ -34,7 +34,18 @@ _QOS = sensor_qos()
 # The inspection's estimates: reliable, volatile (matches a volatile or a transient-local writer).
 _ESTIMATE_QOS = sensor_qos(depth=10, durability="volatile")
 ESTIMATE_FIELDS = ("pass_number", "error", "rssi_present", "score", "threshold", "position_m", "position_sigma_m",
-                   "kind", "depth_m", "depth_sigma_m", "length_m", "length_min_m", "length_max_m", "speed_mps")
+                   "kind", "depth_m", "depth_sigma_m", "length_m", "length_min_m", "length_max_m", "speed_mps",
+                   "pass_end_utc_s")
+FUSED_FIELDS = tuple(f for f in FusedRssiEstimate.get_fields_and_field_types() if f != "header")
+
+
+def _plain(value):
+    """A message field for the page's JSON: numbers and strings as they are, NaN as None, arrays as lists."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (str, bool, int)):
+        return value
+    return [_plain(v) for v in value]
 
 
 class DashboardNode(Node):
@@ -114,6 +125,10 @@ class DashboardNode(Node):
                 self.subs[topic] = self.create_subscription(RssiEstimate, topic, self.on_estimate, _ESTIMATE_QOS)
                 if self.foxglove is not None:
                     self.foxglove.add_topic(topic, RSSI_ESTIMATE_TYPE)
+            elif topic == FUSED_ESTIMATE_TOPIC and FUSED_ESTIMATE_TYPE in type_names:
+                self.subs[topic] = self.create_subscription(FusedRssiEstimate, topic, self.on_fused, _ESTIMATE_QOS)
+                if self.foxglove is not None:
+                    self.foxglove.add_topic(topic, FUSED_ESTIMATE_TYPE)
             elif self.foxglove is not None and topic.startswith(TTBI_TOPIC_PREFIX) and len(type_names) == 1:
                 self._forward_only(topic, type_names[0])
             else:
@@ -203,6 +218,16 @@ class DashboardNode(Node):
         if self.foxglove is not None:
             from rclpy.serialization import serialize_message
             self._fox(RSSI_ESTIMATE_TOPIC, serialize_message(msg), estimate["t"])
+
+    def on_fused(self, msg) -> None:
+        """The inspection's passes fused and the depth's trend (a message object: one per train
+        passage): its fields, arrays as lists, NaN as None; ``t`` its stamp (UTC, s)."""
+        fused = {name: _plain(getattr(msg, name)) for name in FUSED_FIELDS}
+        fused["t"] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.aggregator.set_fused(fused)
+        if self.foxglove is not None:
+            from rclpy.serialization import serialize_message
+            self._fox(FUSED_ESTIMATE_TOPIC, serialize_message(msg), fused["t"])
 
     def destroy_node(self):
         if self.foxglove is not None:

@@ -5,7 +5,8 @@
 // this page's last frame (per accelerometer, deflection station, wheel, the leading wheel's
 // position and the interface force), the running statistics, the train's wheels and the markers
 // (train on / off the span, each wheel over the RSSI), and, when the run's analysis is new, the
-// EN 1990 verdict, spectra and exceedances. The page keeps the whole run and draws the time range
+// EN 1990 verdict, spectra and exceedances, and when the inspection's fused estimate is new, that
+// (kept across runs: each train is a run of its own). The page keeps the whole run and draws the time range
 // in view: following the newest sample (live), or paused, zoomed and scrolled with the slider.
 "use strict";
 
@@ -16,7 +17,7 @@
     ws: null, state: "connecting", everConnected: false, hello: null, cfg: null,
     epoch: null, frame: null, frames: 0, lastFrameWall: 0, scale: "auto",
     channels: new Map(), wheelHists: [], wheelIds: "", leadHist: C.newHist(), dispHists: new Map(), ifaceHist: C.newHist(),
-    analysis: null, analysisDirty: true, events: [], drawPending: false, drawLog: [], reconnectDelay: 500,
+    analysis: null, analysisDirty: true, events: [], fused: null, fusedSeq: 0, historyKey: "", historyPlot: null, drawPending: false, drawLog: [], reconnectDelay: 500,
     view: { follow: true, all: false, width: 2.0, end: 0 }, hoverT: null, lastRange: null, sideDrawn: 0, sideKey: "",
   };
   window.ttbi = S;                                    // for tests and the benchmark
@@ -217,6 +218,8 @@
     if ("analysis" in f) { S.analysis = f.analysis; S.analysisDirty = true; }
     if ("events" in f) S.events = f.events;
     f.events = S.events;                              // the markers, sent when they change
+    if ("fused" in f) { S.fused = f.fused; S.fusedSeq = (S.fusedSeq || 0) + 1; }
+    f.fused = S.fused;                                // the passes fused: sent when new, kept across runs
     f.recv_ms = performance.timeOrigin + performance.now();
     S.frame = f; S.frames++; S.lastFrameWall = Date.now();
     requestDraw();
@@ -270,7 +273,7 @@
     const now = performance.now(), key = panelKey(v);
     if (now - S.sideDrawn >= 100 || key !== S.sideKey || S.analysisDirty) {
       S.sideDrawn = now; S.sideKey = key;
-      P.drawBridge(S, f, v); P.drawForces(S, f, v); P.drawDeflection(S, f, v); P.drawInterface(S, f, v);
+      P.drawBridge(S, f, v); P.drawHistory(S, f); P.drawForces(S, f, v); P.drawDeflection(S, f, v); P.drawInterface(S, f, v);
       P.updateVerdict(S, f);
       S.shownAnalysis = S.analysis;                   // what the cards and the table show now
     }

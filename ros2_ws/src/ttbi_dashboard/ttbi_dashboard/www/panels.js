@@ -1,5 +1,5 @@
 // TTBI bridge deck monitor: the side panels (the train on the span with the RSSI and its
-// estimate, wheel-rail forces with their legend, deflection and interface-force histories, the
+// estimate, the RSSI's history over the passes fused, wheel-rail forces with their legend, deflection and interface-force histories, the
 // EN 1990 verdict table, the exceedance log) and the PNG export. Drawn from the state the main
 // script keeps (window.ttbi) for the time range in view `v` = {t0, t1, kLo, kHi, tc, live, hoverT}.
 "use strict";
@@ -129,6 +129,119 @@ window.TTBIpanels = (function () {
       ? (v.live ? "Live: " : "At t = " + fmt(v.tc, 3) + " s: ") + "leading wheel at x = " + lead.toFixed(2) + " m \u00b7 " +
         onSpan + " of " + n + " wheels on the span" + (v.live ? " \u00b7 t = " + fmt(wh.t, 3) + " s" : "")
       : "No wheel-rail force messages yet (/ttbi/contact/wheel_rail_force)";
+  }
+
+  // ------------------------------------------------------------------ the passes fused: the RSSI's history
+  // From the inspection's latest FusedRssiEstimate (f.fused): each fused pass's depth at the fused
+  // position (mm, +- its standard uncertainty) at the pass's end time (UTC), the fused depth, and
+  // the depth's trend d(t) = d_mean + rate (t - t_mean) over the passes. The geometry drawn is kept
+  // in S.historyPlot (for the tests: each point's pixel position and its numbers).
+  const DAY_S = 86400;
+  function utcLabel(t, step, span) {
+    const iso = new Date(t * 1000).toISOString();                 // YYYY-MM-DDTHH:MM:SS.sssZ
+    if (span >= 2 * DAY_S) return iso.slice(5, 10) + " " + iso.slice(11, 16);
+    return step < 60 ? iso.slice(11, 19) : iso.slice(11, 16);
+  }
+  function timeStep(span, target) {                               // a round step of clock time, s
+    const steps = [1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200, 10800, 21600, 43200, DAY_S,
+      2 * DAY_S, 7 * DAY_S, 14 * DAY_S, 28 * DAY_S, 91 * DAY_S, 182 * DAY_S, 365 * DAY_S];
+    const want = span / Math.max(1, target);
+    return steps.find((s) => s >= want) || steps[steps.length - 1];
+  }
+  function rateText(rate_m_per_s) {
+    const v = rate_m_per_s * DAY_S * 1e3;                         // mm/day
+    return (v >= 0 ? "+" : "\u2212") + Math.abs(v).toFixed(3);
+  }
+  function fusedText(fu) {
+    if (!fu) return "Fused estimate: none yet (/ttbi/inspect/fused)";
+    const nums = fu.pass_numbers || [];
+    const head = "Fused over " + fu.passes_fused + " of " + fu.passes_in_history + " passes kept" +
+      (nums.length ? " (pass" + (nums.length > 1 ? "es " + nums[0] + "\u2013" + nums[nums.length - 1] : " " + nums[0]) + ")" : "") + ": ";
+    if (fu.error) return head + "not fused: " + fu.error;
+    if (!fu.rssi_present) return head + "no RSSI (score " + fmt(fu.score, 2) + " below " + fmt(fu.threshold, 2) + ")";
+    if (fu.position_m === null) return head + "RSSI near x = " + fmt(fu.first_stage_position_m, 2) + " m (first stages only; score " +
+      fmt(fu.score, 2) + " / " + fmt(fu.threshold, 2) + ")";
+    return head + fu.kind + " at x = " + fmt(fu.position_m, 3) + " \u00b1 " + fmt(fu.position_sigma_m, 3) + " m, " +
+      fmt(fu.depth_m * 1e3, 2) + " \u00b1 " + fmt(fu.depth_sigma_m * 1e3, 2) + " mm deep (95 %: " + fmt(fu.depth_min_m * 1e3, 2) + "\u2013" +
+      fmt(fu.depth_max_m * 1e3, 2) + " mm), " + fmt(fu.length_m * 1e3, 0) + " mm long (score " + fmt(fu.score, 2) + " / " + fmt(fu.threshold, 2) + ")";
+  }
+  function trendText(fu) {
+    if (!fu || fu.error || fu.position_m === null || !fu.rssi_present) return "Trend: \u2013";
+    if (!fu.trend_passes) return "Trend: needs the depths of 3 passes at different times (" + fu.passes_fused + " fused)";
+    return "Trend over " + fu.trend_passes + " passes: " + rateText(fu.trend_rate_m_per_s) + " \u00b1 " +
+      (fu.trend_rate_sigma_m_per_s * DAY_S * 1e3).toFixed(3) + " mm/day, " + (fu.growing ? "GROWING" : "not growing") +
+      " (p = " + fu.trend_p_value.toPrecision(2) + "; growth when p < " + fu.trend_alpha + ")";
+  }
+  function drawHistory(S, f) {
+    const fu = f.fused, cv = $("history-canvas"), key = (S.fusedSeq || 0) + ":" + cv.clientWidth + ":" + cv.clientHeight;
+    $("fused-info").textContent = fusedText(fu);
+    const ti = $("trend-info");
+    ti.textContent = trendText(fu);
+    ti.classList.toggle("growing", !!(fu && fu.growing));
+    if (key === S.historyKey) return;                              // redrawn when the message or the size changes
+    S.historyKey = key;
+    const { ctx, w, h } = C.fitCanvas(cv);
+    const box = { left: 44, top: 6, pw: w - 54, ph: h - 22 };
+    ctx.clearRect(0, 0, w, h);
+    ctx.fillStyle = "#0c1426"; ctx.fillRect(box.left, box.top, box.pw, box.ph);
+    const points = [];
+    const ts = (fu && fu.pass_end_utc_s) || [];
+    ts.forEach((t, i) => {
+      const d = fu.pass_depth_m[i], s = fu.pass_depth_sigma_m[i];
+      if (t !== null && d !== null) points.push({ pass: fu.pass_numbers[i], t, d: d * 1e3, s: (s || 0) * 1e3 });
+    });
+    const hasTrend = fu && fu.trend_passes > 0 && fu.trend_rate_m_per_s !== null && points.length > 0;
+    if (!points.length) {
+      S.historyPlot = { points: [], trend: null };
+      C.noData(ctx, box, fu ? "no pass depth at the fused position" : "no passes fused yet");
+      C.frameBox(ctx, box);
+      return;
+    }
+    let t0 = Math.min(...points.map((p) => p.t)), t1 = Math.max(...points.map((p) => p.t));
+    const padT = Math.max((t1 - t0) * 0.06, 30);
+    t0 -= padT; t1 += padT;
+    const dAt = (t) => (fu.trend_depth_at_mean_m + fu.trend_rate_m_per_s * (t - fu.trend_mean_utc_s)) * 1e3;
+    const tFirst = Math.min(...points.map((p) => p.t)), tLast = Math.max(...points.map((p) => p.t));
+    const ys = points.flatMap((p) => [p.d - p.s, p.d + p.s]).concat(hasTrend ? [dAt(tFirst), dAt(tLast)] : [])
+      .concat(fu.depth_m !== null ? [fu.depth_m * 1e3] : []);
+    let lo = Math.min(0, ...ys), hi = Math.max(...ys);
+    const padD = Math.max((hi - lo) * 0.08, 0.01);
+    lo -= lo < 0 ? padD : 0; hi += padD;
+    const X = (t) => box.left + (t - t0) / (t1 - t0) * box.pw, Y = (d) => box.top + box.ph - (d - lo) / (hi - lo) * box.ph;
+    const step = timeStep(t1 - t0, Math.max(2, Math.round(box.pw / 80)));
+    ctx.font = "10px DejaVu Sans, sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "top";
+    for (let t = Math.ceil(t0 / step) * step; t <= t1; t += step) {
+      ctx.strokeStyle = "#1c2945"; ctx.lineWidth = 1; ctx.beginPath(); ctx.moveTo(X(t), box.top); ctx.lineTo(X(t), box.top + box.ph); ctx.stroke();
+      ctx.fillStyle = "#7d8da8"; ctx.fillText(utcLabel(t, step, t1 - t0), X(t), box.top + box.ph + 2);
+    }
+    C.valueAxis(ctx, box, lo, hi, 3, 2);
+    ctx.save(); ctx.beginPath(); ctx.rect(box.left, box.top, box.pw, box.ph); ctx.clip();
+    if (fu.depth_m !== null) {                                     // the fused depth: all passes' evidence together
+      ctx.strokeStyle = "#fde68a"; ctx.setLineDash([5, 3]); ctx.lineWidth = 1;
+      ctx.beginPath(); ctx.moveTo(box.left, Y(fu.depth_m * 1e3)); ctx.lineTo(box.left + box.pw, Y(fu.depth_m * 1e3)); ctx.stroke();
+      ctx.setLineDash([]);
+    }
+    let trend = null;
+    if (hasTrend) {
+      trend = { t0: tFirst, t1: tLast, d0: dAt(tFirst), d1: dAt(tLast), x0: X(tFirst), y0: Y(dAt(tFirst)), x1: X(tLast), y1: Y(dAt(tLast)) };
+      ctx.strokeStyle = fu.growing ? "#ef4444" : "#94a3b8"; ctx.lineWidth = 2;
+      ctx.beginPath(); ctx.moveTo(trend.x0, trend.y0); ctx.lineTo(trend.x1, trend.y1); ctx.stroke();
+    }
+    for (const p of points) {                                      // +- 1 sigma bars, then the points
+      p.x = X(p.t); p.y = Y(p.d); p.yTop = Y(p.d + p.s); p.yBottom = Y(p.d - p.s);
+      ctx.strokeStyle = "#facc15"; ctx.lineWidth = 1.2; ctx.beginPath();
+      ctx.moveTo(p.x, p.yTop); ctx.lineTo(p.x, p.yBottom);
+      ctx.moveTo(p.x - 3, p.yTop); ctx.lineTo(p.x + 3, p.yTop); ctx.moveTo(p.x - 3, p.yBottom); ctx.lineTo(p.x + 3, p.yBottom);
+      ctx.stroke();
+      ctx.fillStyle = "#facc15"; ctx.beginPath(); ctx.arc(p.x, p.y, 3.5, 0, 2 * Math.PI); ctx.fill();
+    }
+    ctx.restore();
+    if (hasTrend) {
+      ctx.fillStyle = fu.growing ? "#f87171" : "#cbd5e1"; ctx.textAlign = "left"; ctx.textBaseline = "top";
+      ctx.fillText("trend " + rateText(fu.trend_rate_m_per_s) + " mm/day" + (fu.growing ? ", growing" : ""), box.left + 4, box.top + 2);
+    }
+    C.frameBox(ctx, box);
+    S.historyPlot = { box, t0, t1, lo, hi, points, trend };
   }
 
   // ------------------------------------------------------------------ time histories
@@ -272,5 +385,6 @@ window.TTBIpanels = (function () {
     return out.toDataURL("image/png");
   }
 
-  return { drawBridge, drawForces, drawDeflection, drawInterface, updateVerdict, updateLog, pagePng, estimateText };
+  return { drawBridge, drawHistory, drawForces, drawDeflection, drawInterface, updateVerdict, updateLog, pagePng, estimateText,
+    fusedText, trendText };
 })();
