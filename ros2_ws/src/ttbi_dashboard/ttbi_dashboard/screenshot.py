@@ -8,7 +8,7 @@ driven by Playwright) on its page, and ttbi_record.player on BAG (the deck, the 
 forces, the interface force and /clock, in simulation time); with ``--inspect`` also
 ttbi_inspect.inspect_node, whose RSSI estimate of the pass then shows on the span (and the pass,
 fused on its own, in the RSSI history). Waits until the page holds every sample of the bag and
-their analysis (and the estimate and the fused one), shows the whole
+their analysis (and the estimate, and the fused one unless the pass was refused), shows the whole
 run and saves the page as PNG. Everything runs on this machine (ROS_AUTOMATIC_DISCOVERY_RANGE=
 LOCALHOST) in ROS domain ``--domain-id``; the processes it started are stopped by PID at the end.
 """
@@ -82,8 +82,9 @@ def shoot(bag: str, scenario: str, output: Path, width: int, height: int, inspec
                        return f && f.accel.length > 0 && f.accel.every(c => c.n >= n) && a &&
                               a.channels.every(c => c.samples >= n); }""", arg=n, timeout=600_000, polling=250)
                 if inspect:
-                    page.wait_for_function("window.ttbi.frame.estimate !== null && window.ttbi.fused !== null",
-                                           timeout=900_000, polling=500)
+                    # a refused pass (its estimate says why) is not kept, and no fused estimate follows it
+                    page.wait_for_function("(e => e !== null && (e.error !== '' || window.ttbi.fused !== null))"
+                                           "(window.ttbi.frame.estimate)", timeout=900_000, polling=500)
                 page.click("#all-btn")
                 page.wait_for_timeout(500)
                 output.parent.mkdir(parents=True, exist_ok=True)
