@@ -7,8 +7,10 @@ bridge (the first abutment); the bridge occupies [0, bridge.length_m]. Values ar
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -239,6 +241,23 @@ def parse_bridge(scenario: dict) -> BridgeParameters:
         damping_modes=tuple(modes),
         beam_theory=get_choice(sec, "beam_theory", p, BEAM_THEORIES, default="timoshenko"),
     )
+
+
+def bridge_sha256(scenario: dict) -> str:
+    """SHA-256 of the scenario's bridge as parsed (:func:`parse_bridge`: defaults filled in, the
+    ``source`` note left out), as JSON with sorted keys and its numbers to 12 significant digits:
+    equal for one bridge however a file writes it, whatever train crosses it, and different for
+    another bridge. A run's bag carries it (custom_data ``bridge_sha256``), so that the passes of
+    one bridge can be told from another's."""
+    def plain(value):
+        if isinstance(value, (list, tuple)):
+            return [plain(v) for v in value]
+        if isinstance(value, float):
+            return float(f"{value:.12g}")
+        return value
+
+    params = {k: plain(v) for k, v in asdict(parse_bridge(scenario)).items()}
+    return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()
 
 
 def parse_sensors(scenario: dict, bridge: BridgeParameters) -> SensorParameters:

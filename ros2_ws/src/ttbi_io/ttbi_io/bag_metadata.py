@@ -1,13 +1,16 @@
 """rosbag2's metadata.yaml (version 9, as ROS 2 Jazzy writes it) for the bag writer (ttbi_io.bag).
 
 The YAML is written as yaml-cpp (rosbag2) writes it: block style, sequences indented under their
-key, keys in rosbag2's order; ``custom_data`` is a map of strings.
+key, keys in rosbag2's order; ``custom_data`` is a map of strings. A bag's ``recorded_utc``
+custom data is the wall-clock start of its run as ISO 8601 UTC (:func:`utc_iso`, :func:`parse_utc`):
+the messages' header stamps are simulation time from 0, so when a pass was must come from here.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Mapping
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +18,22 @@ import yaml
 
 #: rosbag2 metadata version written by ROS 2 Jazzy.
 METADATA_VERSION = 9
+#: custom_data key of the run's wall-clock start (ISO 8601 UTC).
+RECORDED_UTC_KEY = "recorded_utc"
+
+
+def utc_iso(ns_since_epoch: int) -> str:
+    """A wall-clock time (ns since the Unix epoch) as ISO 8601 UTC, to the millisecond:
+    '2026-12-24T10:15:30.123Z'."""
+    t = datetime.fromtimestamp(int(ns_since_epoch) // 1_000_000 / 1000.0, tz=timezone.utc)
+    return t.isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def parse_utc(text: str) -> datetime:
+    """An ISO 8601 time as an aware UTC datetime (a time without a zone is taken as UTC);
+    ValueError if it is not one."""
+    t = datetime.fromisoformat(str(text).strip())
+    return (t if t.tzinfo is not None else t.replace(tzinfo=timezone.utc)).astimezone(timezone.utc)
 
 
 class _IndentDumper(yaml.SafeDumper):

@@ -45,7 +45,7 @@ from pathlib import Path
 
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock, prepare_output_folder
 from ttbi_common.scenario import ScenarioError, load_scenario_file
-from ttbi_io.bag_metadata import set_bag_custom_data
+from ttbi_io.bag_metadata import set_bag_custom_data, utc_iso
 from ttbi_contact.runner.simulation import build_simulation, bundled_scenarios, check_scenario, resolve_scenario
 
 from ttbi_io.constants import CLOCK_TOPIC, LOCKSTEP_TOPICS_PATTERN, TTBI_TOPICS_PATTERN
@@ -106,13 +106,13 @@ def stop_process(proc: subprocess.Popen, timeout_s: float = 10.0) -> None:
     stop_processes([proc], timeout_s)
 
 
-def _bag_custom_data(scenario: Path) -> dict:
+def _bag_custom_data(scenario: Path, recorded_utc: str) -> dict:
     """What the bag's metadata.yaml says about the run (ttbi_contact.runner.run_output.bag_custom_data: the
-    bridge's frequencies, the stations, the RSSI), from a local build of the scenario. Imported
-    here, not at the top: the output module brings scipy.signal (0.4 s), which the launcher
-    needs only for this."""
+    bridge and its frequencies, the stations, the RSSI, the run's wall-clock start ``recorded_utc``),
+    from a local build of the scenario. Imported here, not at the top: the output module brings
+    scipy.signal (0.4 s), which the launcher needs only for this."""
     from ttbi_contact.runner.run_output import bag_custom_data
-    return bag_custom_data(build_simulation(load_scenario_file(scenario)))
+    return bag_custom_data(build_simulation(load_scenario_file(scenario)), recorded_utc)
 
 
 def describe_exit(code: int | None) -> str:
@@ -182,13 +182,14 @@ def _wait_for_coordinator(coordinator: subprocess.Popen, recorder: subprocess.Po
             signal.signal(s, handler)
 
 
-def _finish_recording(recorder: subprocess.Popen, bag: Path, log: Path, scenario: Path) -> tuple:
+def _finish_recording(recorder: subprocess.Popen, bag: Path, log: Path, scenario: Path, recorded_utc: str) -> tuple:
     """Stop the recorder (on SIGINT it takes what is still on its way, then finalises the bag),
-    meanwhile make the bag's custom data; say how the recording ended: (record, custom data)."""
+    meanwhile make the bag's custom data (``recorded_utc``: when the run started, ISO 8601 UTC);
+    say how the recording ended: (record, custom data)."""
     died = recorder.poll() is not None
     if not died:
         recorder.send_signal(signal.SIGINT)
-    custom_data = _bag_custom_data(scenario)
+    custom_data = _bag_custom_data(scenario, recorded_utc)
     stop_processes([recorder], timeout_s=30.0, interrupted=True)
     code = recorder.returncode
     complete = code == 0 and not died
@@ -333,6 +334,7 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
     interrupted = {"signal": None}
     code = 1
     recording = None
+    started_utc = utc_iso(time.time_ns())           # the run's wall-clock start, for the bag's recorded_utc
     try:
         tools = _start_tools(args, scenario, out, logs, env)
         lockstep = {"transport": args.transport, "record_exchange": str(args.record_exchange).lower()}
@@ -360,7 +362,7 @@ def _run(args, scenario: Path, out: Path, logs: Path, env: dict) -> int:
             # Before the nodes: it takes what is still on its way from their publishers, then
             # finalises the bag.
             recording, custom_data = _finish_recording(tools["recorder"], out / "bag", logs / "recorder.log",
-                                                       scenario)
+                                                       scenario, started_utc)
             if (out / "bag" / "metadata.yaml").is_file():
                 set_bag_custom_data(out / "bag", custom_data)
             _add_to_summary(out, recording)

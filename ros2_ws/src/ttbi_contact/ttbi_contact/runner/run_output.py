@@ -15,8 +15,8 @@ simulation result, kept at the solver's own (adaptive) step so that impact peaks
 The bag is what the twin's recorder writes for the same run: every topic offered reliable and
 transient-local (SENSOR_QOS_PROFILE), log times = the wall-clock time the run started plus the
 simulation time of the message (header stamps and /clock stay in simulation time), and
-metadata.yaml custom_data naming the scenario, the vehicle's speed and acceleration, its bridge
-frequencies and stations (bag_custom_data).
+metadata.yaml custom_data naming the scenario, the bridge (its hash), the run's wall-clock start,
+the vehicle's speed and acceleration, its bridge frequencies and stations (bag_custom_data).
 """
 
 from __future__ import annotations
@@ -28,8 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ttbi_bridge.track_bridge_scenario import bridge_sha256
 from ttbi_common.scenario import scenario_hash
 from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_metadata import RECORDED_UTC_KEY, utc_iso
 from ttbi_io.cdr import split_ns
 from ttbi_io.constants import (CLOCK_TOPIC, CLOCK_TYPE, IMU_TYPE, INTERFACE_FORCE_TYPE, INTERFACE_TOPIC,
                                POINT_TYPE, SENSOR_QOS_PROFILE, WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE, accel_topic,
@@ -67,6 +69,8 @@ class RunRecorder:
         # Subsystems behind services hand their readings over later (subsystems.RemoteTrackBridge)
         self._remote = isinstance(tb, RemoteTrackBridge) and isinstance(sim.vehicle, RemoteVehicle)
         self.bag = None
+        # log time of a message = wall-clock start of the run + its simulation time (ns)
+        self.log_t0_ns = time.time_ns()
         if output_dir is not None and write_bag:
             # crash_safe: every full chunk goes out with a summary and footer, so a killed run's
             # bag opens in any reader (the finished file is byte for byte the same)
@@ -80,9 +84,7 @@ class RunRecorder:
             topics.append((WHEEL_FORCE_TOPIC, WHEEL_FORCES_TYPE))
             for topic, msg_type in topics:
                 self.bag.add_topic(topic, msg_type, offered_qos_profiles=[SENSOR_QOS_PROFILE])
-            self.bag.set_custom_data(bag_custom_data(sim))
-        # log time of a message = wall-clock start of the run + its simulation time (ns)
-        self.log_t0_ns = time.time_ns()
+            self.bag.set_custom_data(bag_custom_data(sim, utc_iso(self.log_t0_ns)))
 
     # ------------------------------------------------------------------ recording
     def on_sample(self, t: float) -> None:
@@ -284,17 +286,24 @@ def _motion_summary(vehicle, simulated_time_s: float) -> dict:
                                                         simulated_time_s))}
 
 
-def bag_custom_data(sim) -> dict:
+def bag_custom_data(sim, recorded_utc: str | None = None) -> dict:
     """What a bag of this run says about itself (metadata.yaml custom_data): scenario name and
-    SHA-256, the vehicle's speed at t = 0 (m/s) and constant acceleration (m/s^2), bare bridge
-    periods (s) and loaded bridge frequencies (Hz) as in summary.json, the sensor stations'
-    positions along the bridge (m), the bridge length (m), the RSSI positions (m) and the track's
-    weight on the bridge (N; null without ballasted track), so that the analysis can say where a
-    sensor is, where the train was, mark the RSSI and split the interface force."""
+    SHA-256, the bridge's SHA-256 (ttbi_bridge.track_bridge_scenario.bridge_sha256: the same for
+    every pass over one bridge), the run's wall-clock start ``recorded_utc`` (ISO 8601 UTC, where
+    given: the header stamps are simulation time from 0), the vehicle's speed at t = 0 (m/s) and
+    constant acceleration (m/s^2), bare bridge periods (s) and loaded bridge frequencies (Hz) as
+    in summary.json, the sensor stations' positions along the bridge (m), the bridge length (m),
+    the RSSI positions (m) and the track's weight on the bridge (N; null without ballasted
+    track), so that the analysis can say where a sensor is, where the train was, mark the RSSI
+    and split the interface force, and the finder when a pass was and over which bridge."""
     tb = sim.track_bridge
     local = _local_model(tb)
     rssi = ((sim.scenario.get("irregularities") or {}).get("rssi")) or []
-    return {"scenario": sim.scenario.get("name", ""), "scenario_sha256": scenario_hash(sim.scenario),
+    out = {"scenario": sim.scenario.get("name", ""), "scenario_sha256": scenario_hash(sim.scenario),
+           "bridge_sha256": bridge_sha256(sim.scenario)}
+    if recorded_utc is not None:
+        out[RECORDED_UTC_KEY] = str(recorded_utc)
+    return {**out,
             "vehicle_speed_mps": float(sim.vehicle.speed_mps),
             "vehicle_acceleration_mps2": float(sim.vehicle.acceleration_mps2),
             "bridge_periods_s": [float(1.0 / f) for f in tb.bridge_frequencies_Hz[:3]],
