@@ -1,6 +1,10 @@
 """Test set-up: import the project's packages from the paths the nodes use (tests/workspace.py)."""
 
+import atexit
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -14,6 +18,13 @@ for package_dir in reversed(package_dirs()):
 
 
 import pytest  # noqa: E402
+
+# The finder's model cache (ttbi_inspect.model.store, $TTBI_FINDER_MODELS) is a fresh folder of the
+# test run's, for this process and the commands it starts: models built on this machine before
+# never change what a test sees.
+_FINDER_MODELS = tempfile.mkdtemp(prefix="ttbi-finder-models-")
+os.environ["TTBI_FINDER_MODELS"] = _FINDER_MODELS
+atexit.register(shutil.rmtree, _FINDER_MODELS, True)
 
 from ros_processes import Processes, release_domains  # noqa: E402
 

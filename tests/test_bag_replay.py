@@ -1,7 +1,8 @@
 """The in-process bag against the twin's (README "Outputs"): the same offered QoS (reliable,
 transient-local), log times that start at the wall-clock time of the run (header stamps in
-simulation time), metadata.yaml custom_data that names the scenario, its bridge frequencies and
-stations; its replay reaches a subscriber with the dashboard's QoS; the player's timing.
+simulation time), metadata.yaml custom_data that names the scenario, the bridge (its hash), the
+run's wall-clock start (recorded_utc), its bridge frequencies and stations; its replay reaches a
+subscriber with the dashboard's QoS; the player's timing.
 
 Processes run with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a ROS_DOMAIN_ID of the test's own
 (ros-domain-coordinator, tests/ros_processes.py), stopped by PID; waits are on printed lines.
@@ -18,13 +19,16 @@ import pytest
 import yaml
 from rosbags.highlevel import AnyReader
 
+from ttbi_bridge.track_bridge_scenario import bridge_sha256
+from ttbi_common.scenario import load_scenario_file
 from ttbi_io import cdr
 from ttbi_io.bag import Rosbag2Writer
+from ttbi_io.bag_metadata import parse_utc
 from ttbi_io.bag_reader import open_bag
 from ttbi_io.cdr import decode_point_stamped
 from ttbi_record.player import plan_playback
 
-from inprocess_bag import DURATION_S, SUBSCRIBER, short_run
+from inprocess_bag import DURATION_S, REPO, SCENARIO, SUBSCRIBER, short_run
 from ros_processes import DomainIds, ros_env
 
 _DOMAINS = DomainIds(225, 2)
@@ -64,6 +68,10 @@ def test_bag_metadata_names_scenario_frequencies_and_stations(run):
     summary = json.loads((run / "summary.json").read_text())
     assert custom["scenario"] == summary["scenario"] == "paper_base_140kmh_rssi_quarter"
     assert custom["scenario_sha256"] == summary["scenario_sha256"] and len(custom["scenario_sha256"]) == 64
+    assert custom["bridge_sha256"] == bridge_sha256(load_scenario_file(SCENARIO)) and len(custom["bridge_sha256"]) == 64
+    # recorded_utc: the run's wall-clock start (to the millisecond), the log time of its first sample
+    start = _info(run / "bag")["starting_time"]["nanoseconds_since_epoch"]
+    assert 0 <= start - round(parse_utc(custom["recorded_utc"]).timestamp() * 1e3) * 10**6 < 10**6
     for key in ("bridge_periods_s", "loaded_bridge_frequencies_Hz"):
         assert yaml.safe_load(custom[key]) == pytest.approx(summary[key], rel=1e-12), key
     stations = yaml.safe_load(custom["station_x_m"])
@@ -147,6 +155,11 @@ def test_twin_bag_metadata_names_scenario_frequencies_and_stations(tmp_path):
     custom = _info(out / "bag")["custom_data"]
     summary = json.loads((out / "summary.json").read_text())
     assert (custom["scenario"], custom["scenario_sha256"]) == (summary["scenario"], summary["scenario_sha256"])
+    assert custom["bridge_sha256"] == bridge_sha256(load_scenario_file(
+        REPO / "ros2_ws/src/ttbi_contact/ttbi_contact/scenarios/sprung_mass_biggs.yaml"))
+    # recorded_utc: when the launcher started the run, before the recorder's first message
+    recorded_ns = round(parse_utc(custom["recorded_utc"]).timestamp() * 1e3) * 10**6
+    assert 0 <= _info(out / "bag")["starting_time"]["nanoseconds_since_epoch"] - recorded_ns < 1800 * 10**9
     for key in ("bridge_periods_s", "loaded_bridge_frequencies_Hz"):
         assert yaml.safe_load(custom[key]) == pytest.approx(summary[key], rel=1e-12), key
     assert yaml.safe_load(custom["station_x_m"]) == {"midspan": 12.5, "quarter": 6.25}
