@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="train speed (km/h): with --scenario a prior of the speed estimated from the signals; "
                         "without, the first stage's speed")
     p.add_argument("--speed-unknown", action="store_true",
-                   help="with --scenario: no speed known beforehand (found from the sleeper-passing line)")
+                   help="with --scenario: no speed known beforehand (the search starts from the deck's ringing envelope)")
     p.add_argument("--train-given", action="store_true",
                    help="the speed and axle positions given are exact (an axle counter's): not estimated")
     p.add_argument("--axles", help="axle positions at t = 0 of the bag (m, comma-separated), without --scenario")
@@ -153,12 +153,12 @@ def main(argv=None) -> int:
         paths = inspect_passes.bag_paths(args.bags)
         many = len(paths) > 1
         _check_options(args, many)
-        if args.report:                  # the output folder's rule before any work (exit 2)
+        base, train, span = _inputs(args)
+        if args.report:                  # the output folder's rule before the model and the passes (exit 2)
             if Path(args.report).exists() and not Path(args.report).is_dir():
                 raise ScenarioError("--report", args.report, "a folder path, not a file")
             lock = acquire_output_lock(args.report)
             prepare_output_folder(args.report, args.overwrite, option="--report")
-        base, train, span = _inputs(args)
         try:
             model = finder_model_for(base, args.model, args.build_model, args.workers, say=_say)
         except FinderModelMismatch as exc:
@@ -168,8 +168,11 @@ def main(argv=None) -> int:
         if not many:
             return _one_pass(args, paths[0], model, base, train, span)
         return _many_passes(args, paths, model, base, train, span)
-    except (ScenarioError, OutputLockedError) as exc:
+    except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OutputLockedError as exc:
+        print(f"error: --report: {exc}", file=sys.stderr)
         return 2
     finally:
         if lock is not None:

@@ -52,7 +52,7 @@ def pass_cells(p: BagPass) -> list:
     position = "-" if e.position_m is None else f"{e.position_m:.3f}"
     size = e.size
     return [p.label, p.time_text, speed, train_score, f"{e.detection.score:.1f}", position,
-            e.kind or ("-" if not e.rssi_present else "?"),
+            e.kind or "-",
             _sized(None if size is None else size.depth_m, None if size is None else size.depth_range_m, 2),
             _sized(None if size is None else size.length_m, None if size is None else size.length_range_m, 0)]
 

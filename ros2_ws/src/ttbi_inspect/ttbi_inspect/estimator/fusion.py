@@ -47,7 +47,7 @@ FUSED_SEARCH_HALF_WIDTH_M = locate.SEARCH_HALF_WIDTH_M
 as far as a single pass's does: a comb's peak is as wide as its window after the strikes (ring_s
 x v, 1.2 m at 140 km/h), and on twin passes of a 0.8-1 mm cavity at 7.3 m (one car, calibrated
 deck, 100-180 km/h, 0.02 m/s^2 noise) the passes' first-stage positions lay 0.0-0.6 m from it and
-the fused comb's 0.16-0.2 m, so that with 0.15 m the passes' fits ended at the search's edge or
+the fused comb's 0.16-0.24 m, so that with 0.15 m the passes' fits ended at the search's edge or
 on the wrong kind."""
 
 
