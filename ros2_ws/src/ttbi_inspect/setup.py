@@ -21,7 +21,8 @@ setup(
         'inspect_bags = ttbi_inspect.inspect_bags:main',
         'evaluate = ttbi_inspect.offline.evaluate:main',
         'inspect_node = ttbi_inspect.inspect_node:main',
-        'calibrate = ttbi_inspect.offline.calibrate:main',
+        'build_model = ttbi_inspect.offline.build_model:main',
+        'tune = ttbi_inspect.offline.tune:main',
         'response_table = ttbi_inspect.offline.response_table:main',
     ]},
 )

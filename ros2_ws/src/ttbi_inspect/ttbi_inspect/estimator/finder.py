@@ -76,6 +76,11 @@ def calibrated(train: TrainKinematics, model: FinderModel) -> TrainKinematics:
     return dataclasses.replace(train, speed_sigma_mps=speed_sigma, x0_sigma_m=x0_sigma)
 
 
+STRIKES_HALF_WIDTH = 0.05
+STRIKES_HALF_WIDTH_NO_PRIOR = 0.4
+"""The strikes' speed is sought within +-5 % of the first fit's, or +-40 % where no speed was told:
+the first fit then starts from the deck's ringing time, which a strong RSSI's strikes shorten by up
+to a third (measured: 1.2 mm RSSIs, 0.96-1.57 times the train's speed)."""
 CLEANED_HALF_WIDTH = 0.01
 """The last kinematics fit of a pass with a strong RSSI searches the speed +-1 % about the strikes'."""
 
@@ -94,7 +99,8 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        strikes'."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
-    v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
+    v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
+                                 half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
     x0 = train.x0_m + (train.speed_mps - v) * t_mid
     half = 0.5 * float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))

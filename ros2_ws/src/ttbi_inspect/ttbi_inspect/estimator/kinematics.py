@@ -40,7 +40,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
+from scipy import ndimage, signal
 
 from ttbi_common.scenario import ScenarioError
 from ttbi_vehicle.vehicle_scenario import parse_vehicle
@@ -67,6 +67,7 @@ ENVELOPE_HALF_WIDTH = 0.14
 ENVELOPE_BAND_HZ = (30.0, 450.0)
 ENVELOPE_SMOOTH_S = 0.05
 ENVELOPE_LEVEL = 0.2
+ENVELOPE_MEDIAN_S = 0.4
 ENVELOPE_BIAS = 1.035
 """The envelope's speed was 0.86-1.09 of the train's on 48 twin passes (one and three cars on the
 calibrated deck, one car on the light deck, 60-200 km/h, 0.005-0.05 m/s^2 noise, 3-7 stations):
@@ -220,12 +221,15 @@ def envelope_speed_mps(meas: Measurement, span_m: float, train_length_m: float) 
     """A first speed (m/s) with no speed given: the train's length plus the span over the time the
     deck rings, times ENVELOPE_BIAS. The ringing (ENVELOPE_BAND_HZ, summed over stations, smoothed
     over ENVELOPE_SMOOTH_S) counts from where it first rises ENVELOPE_LEVEL of the way from its
-    floor (5th percentile) to its peak to where it last does."""
+    floor (5th percentile) to its top (the largest of its running median over ENVELOPE_MEDIAN_S: an
+    RSSI's strikes, far above the sleeper ringing and shorter than that, would otherwise set it and
+    shorten the time) to where it last does."""
     fs = meas.sample_rate_hz
     y = _band(meas.acc_mps2, fs, ENVELOPE_BAND_HZ)
     width = max(1, int(round(ENVELOPE_SMOOTH_S * fs)))
     energy = np.convolve(np.sum(y * y, axis=1), np.ones(width) / width, mode="same")
-    floor, top = float(np.percentile(energy, 5)), float(energy.max())
+    floor = float(np.percentile(energy, 5))
+    top = float(ndimage.median_filter(energy, size=max(1, int(round(ENVELOPE_MEDIAN_S * fs))), mode="nearest").max())
     on = np.nonzero(energy > floor + ENVELOPE_LEVEL * (top - floor))[0]
     ringing_s = (on[-1] - on[0]) / fs if on.size > 1 else 0.0
     if ringing_s <= 0.0:

@@ -9,7 +9,7 @@ them):
 
 1. the response table (response_table.make_tables: the twin's defect responses over speed,
    length and depth relative to the template, one Dask task per kind and speed);
-2. the threshold (tune.threshold_from_scores) from TUNING_PASSES defect-free tuning passes
+2. the threshold (calibrate.threshold_from_scores) from TUNING_PASSES defect-free tuning passes
    (cases.draw_cases with the tuning seed, the speed told up to TUNING_PRIOR off, the kinematics
    estimated as in use);
 3. the calibration (calibrate.py) of the position and size uncertainties from as many tuning
@@ -36,7 +36,7 @@ from ttbi_common.scenario import ScenarioError
 from ..estimator import twin_runs
 from ..model.finder_model import FinderModel, default_model, describe_scenario, load_model, scenario_key
 from ..model.store import save_in_cache
-from . import calibrate, cases, response_table, tune
+from . import calibrate, cases, response_table
 
 TUNING_PASSES = 40
 """Defect-free tuning passes for the threshold, and as many with an RSSI for the calibration."""
@@ -116,7 +116,7 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
         raise ScenarioError("scenario", describe_scenario(nominal),
                             f"a train and bridge the finder recognises on its own tuning passes ({len(failed_free)} of "
                             f"{passes} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
-    threshold = tune.threshold_from_scores(scores)
+    threshold = calibrate.threshold_from_scores(scores)
     model = dataclasses.replace(model, threshold=threshold)
     say(f"threshold {threshold} (scores up to {max(scores):.2f}); calibration from {passes} tuning passes with an RSSI ...")
     defect = run_tuning(client, tuning_cases(nominal, passes, 0), model, nominal, refine=True, progress=say)
@@ -138,8 +138,8 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
             for kind, t in tables.items()),
         "threshold": f"{passes} defect-free tuning passes (tuning seed {cases.TUNING_SEED}, speed told up to "
                      f"{100 * TUNING_PRIOR:g} % off, kinematics estimated): scores {min(scores):.2f}-{max(scores):.2f}, "
-                     f"{len(failed_free)} refused; threshold {tune.THRESHOLD_MARGIN} above the largest, rounded up "
-                     f"to {tune.THRESHOLD_STEP}",
+                     f"{len(failed_free)} refused; threshold {calibrate.THRESHOLD_MARGIN} above the largest, rounded up "
+                     f"to {calibrate.THRESHOLD_STEP}",
         "position_calibration": f"{n_refined} of {passes} tuning passes with an RSSI refined: k = {k}, f = {f:.4f} m "
                                 f"(the statistical interval alone held {_pct(stat_cover)})",
         "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined tuning passes: {floor}; true depth in its "

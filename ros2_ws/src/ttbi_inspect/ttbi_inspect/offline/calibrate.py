@@ -23,6 +23,8 @@ build_model.py puts them in the finder model.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..estimator import locate, size
@@ -32,6 +34,21 @@ TARGET_2_SIGMA = 0.95
 RANGE_COVERAGE = 0.90
 SCALE_FLOOR_STEP = 0.05
 SCALE_FLOOR_MAX = 1.0
+
+THRESHOLD_MARGIN = 0.9
+"""The threshold lies this far above the largest defect-free tuning score ..."""
+THRESHOLD_STEP = 0.5
+"""... rounded up to a multiple of this (40 scores up to 4.05 give 5.0)."""
+
+
+def threshold_from_scores(scores) -> float:
+    """The first stage's threshold from the defect-free tuning passes' scores: THRESHOLD_MARGIN above
+    the largest, rounded up to THRESHOLD_STEP (the false-alarm rate on the tuning set is then 0 of
+    them; the study measures it on held-out passes)."""
+    top = float(np.max(np.asarray(scores, dtype=float)))
+    return float(math.ceil((top + THRESHOLD_MARGIN) / THRESHOLD_STEP) * THRESHOLD_STEP)
+
+
 
 
 def floor_for(coverage, lo: float = 0.0, hi: float = 10.0, target: float = TARGET) -> float:

@@ -5,7 +5,7 @@
 Runs N defect-free tuning cases (cases.draw_cases with the tuning seed; never the evaluation's) of
 the scenario's train and bridge through the first stage (the train's kinematics estimated, the
 twin's defect-free pass taken off) and prints their scores and the threshold
-:func:`threshold_from_scores` makes of them, which build_model.py puts in the finder model: the
+calibrate.threshold_from_scores makes of them, which build_model.py puts in the finder model: the
 false-alarm rate on the tuning set is then 0 of N (the evaluation measures it on held-out cases).
 """
 
@@ -13,22 +13,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 
-import numpy as np
-
-THRESHOLD_MARGIN = 0.9
-"""The threshold lies this far above the largest defect-free tuning score ..."""
-THRESHOLD_STEP = 0.5
-"""... rounded up to a multiple of this (the bundled model's 40 scores up to 5.08 gave 6.0)."""
-
-
-def threshold_from_scores(scores) -> float:
-    """The first stage's threshold from the defect-free tuning passes' scores (module doc)."""
-    top = float(np.max(np.asarray(scores, dtype=float)))
-    return float(math.ceil((top + THRESHOLD_MARGIN) / THRESHOLD_STEP) * THRESHOLD_STEP)
-
+from .calibrate import threshold_from_scores
 
 def main(argv=None) -> int:
     from ..estimator import twin_runs
