@@ -29,7 +29,7 @@ from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, size, twin_runs
-from .kinematics import TrainKinematics, estimate_kinematics, mid_pass_time_s, scenario_kinematics
+from .kinematics import LOW_BAND_GAP, LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s, scenario_kinematics
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
 
@@ -95,8 +95,8 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        fitted again without the strikes (strike_masks), within half a sleeper spacing;
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
-    3. the kinematics fitted again on that record, the speed within CLEANED_HALF_WIDTH of the
-       strikes'."""
+    3. the kinematics fitted again on that record without the strikes, the speed within
+       CLEANED_HALF_WIDTH of the strikes', the start anywhere the record holds the whole pass."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
     v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
@@ -112,11 +112,36 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     fitted = locate.refine(meas, det.x_m, base, struck, model, run=run, smooth=smooth)
     rssi = locate.fitted_response(meas, base, struck, model, fitted, smooth, run)
     cleaned = Measurement(meas.t_s, meas.acc_mps2 - rssi, meas.stations)
-    final = estimate_kinematics(cleaned, base, struck, run, half_width=CLEANED_HALF_WIDTH)
-    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1
+    final = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
+                                half_width=CLEANED_HALF_WIDTH)
+    final = _sleeper_that_fits(cleaned, base, final, strike_masks(final, fitted.x_m, meas.t_s)[0], run)
+    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + 2
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
     return final
+
+
+def _sleeper_that_fits(meas: Measurement, base: dict, train: TrainKinematics, keep, run) -> TrainKinematics:
+    """Of ``train`` and the same train one sleeper spacing ahead or behind, the one whose twin's
+    defect-free pass leaves the least of the record (its samples ``keep``) unexplained below the
+    sleeper-passing frequency (kinematics.LOW_BAND_HZ up to LOW_BAND_GAP of it; above it the sleeper
+    ringing repeats every spacing and cannot tell them apart): the fits' correlations can tie
+    between neighbouring sleepers where an RSSI's response is left in the record."""
+    spacing = float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    fs = meas.sample_rate_hz
+    best = None
+    for shift in (0.0, -spacing, spacing):
+        cand = dataclasses.replace(train, x0_m=train.x0_m + shift)
+        try:
+            check_whole_pass(meas, cand, float(base["bridge"]["length_m"]))
+        except ScenarioError:
+            continue
+        band = (LOW_BAND_HZ[0], min(LOW_BAND_GAP * train.speed_mps / spacing, 0.45 * fs))
+        rest = locate.bandpassed(meas.acc_mps2 - locate.smooth_response(meas, base, cand, run), fs, band)
+        energy = float(np.sum(rest[np.asarray(keep, dtype=bool)] ** 2))
+        if best is None or energy < best[0]:
+            best = (energy, cand)
+    return best[1]
 
 
 def _stages_one(model, meas, train, span_m, base, run):
