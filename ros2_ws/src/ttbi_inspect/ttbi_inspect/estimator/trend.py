@@ -10,13 +10,14 @@ linearly,
 
 through the twin's response table, with the table's error common to all passes
 (size.fused_negative_log_likelihood's likelihood, with a depth of its own for each pass). The
-negative log-likelihood is evaluated on a grid of d_0, r and l (the rates a second time on a finer
-grid about the best); the rate is where its profile
-over r is lowest, its standard error half the interval where the profile rises by 1/2, and the
-growth's one-sided p-value that of the likelihood-ratio statistic 2 (nll(r = 0) - nll(r_best))
-against chi-square with one degree of freedom, halved (the rate is tested in one direction;
-Self and Liang 1987, J. Am. Stat. Assoc. 82(398), for the halving at a boundary). A growth is
-reported when that p-value is below ``alpha`` (GROWTH_ALPHA).
+likelihood is evaluated on a grid of d_0, r and l and, under a uniform prior over the grid (the
+depths within the model's prior, rates up to the prior's depth range over the passes' time span),
+marginalised over d_0 and l (Bayesian model updating on a grid, as size.py does for one pass;
+a profile, the minimum over d_0 and l, is as rough as the depth grid is coarse against what many
+passes tell). The rate is the marginal posterior's median, its standard uncertainty half the
+16-84 % interval, and the growth's one-sided p-value the posterior probability that the rate is
+zero or less (the Bayesian counterpart of a one-sided test of r > 0; e.g. Gelman et al. 2013,
+"Bayesian Data Analysis", ch. 6). A growth is reported when it is below ``alpha`` (GROWTH_ALPHA).
 """
 
 from __future__ import annotations
@@ -24,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from ..model.finder_model import FinderModel
 from . import size
@@ -32,10 +32,9 @@ from . import size
 GROWTH_ALPHA = 0.01
 """The one-sided significance level of a growth (1 %: one defect in a hundred that does not grow
 is reported as growing)."""
-RATE_POINTS = 81
-"""Rates on the grid: evenly spaced over +- the prior's depth range per the passes' time span."""
-FINE_RATE_POINTS = 41
-"""... and again this many within two of those steps about the lowest point of the profile."""
+RATE_POINTS = 161
+"""Rates on the grid: evenly spaced over +- the prior's depth range per the passes' time span (odd,
+so that r = 0 is on it)."""
 DAY_S = 86400.0
 
 
@@ -54,7 +53,7 @@ class DepthTrend:
     p_value: float
     alpha: float
     rate_grid_m_per_s: np.ndarray
-    profile_nll: np.ndarray          # min over depth and length of the nll at each rate
+    profile_nll: np.ndarray          # -log of the rate's marginal posterior on rate_grid_m_per_s
 
     @property
     def growing(self) -> bool:
@@ -99,26 +98,24 @@ def depth_trend(model: FinderModel, kind: str, scales: list, sigmas: list, speed
         return None
     depth_grid, length_grid = size.grids(model)
     span = model.depth_prior_m[1] - model.depth_prior_m[0]
-    rates = np.linspace(-span, span, RATE_POINTS) / float(np.ptp(t))
-    if 0.0 not in rates:
-        rates = np.sort(np.append(rates, 0.0))
+    rates = np.linspace(-span, span, RATE_POINTS) / float(np.ptp(t))     # RATE_POINTS odd: r = 0 on it
     nll = trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, rates, length_grid)
-    # the profile again on a fine grid about its lowest point (FINE_RATE_POINTS within +- 2 steps)
-    j = int(np.argmin(nll.min(axis=(0, 2))))
-    step = float(rates[1] - rates[0]) if rates.size > 1 else span / float(np.ptp(t))
-    fine = np.linspace(rates[j] - 2.0 * step, rates[j] + 2.0 * step, FINE_RATE_POINTS)
-    fine = fine[~np.isin(fine, rates)]
-    nll = np.concatenate([nll, trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, fine, length_grid)],
-                         axis=1)
-    order = np.argsort(np.concatenate([rates, fine]))
-    rates, nll = np.concatenate([rates, fine])[order], nll[:, order, :]
-    profile = nll.min(axis=(0, 2))
-    j = int(np.argmin(profile))
-    i, _, k = np.unravel_index(int(np.argmin(nll[:, j, :])), (depth_grid.size, 1, length_grid.size))
-    within = np.nonzero(profile <= profile[j] + 0.5)[0]
-    sigma = max(0.5 * float(rates[within[-1]] - rates[within[0]]), 0.5 * float(np.min(np.diff(rates))))
-    j0 = int(np.nonzero(rates == 0.0)[0][0])
-    statistic = max(2.0 * float(profile[j0] - profile[j]), 0.0)
-    p = 0.5 * float(stats.chi2.sf(statistic, 1)) if rates[j] > 0.0 else 1.0 - 0.5 * float(stats.chi2.sf(statistic, 1))
-    return DepthTrend(int(t.size), float(t.min()), float(t.max()), float(t.mean()), float(depth_grid[i]),
-                      float(length_grid[k]), float(rates[j]), sigma, p, float(alpha), rates, profile)
+    post = np.exp(-(nll - np.min(nll)))                                    # depth0 x rates x lengths
+    post /= post.sum()
+    p_rate = post.sum(axis=(0, 2))
+    q16, q50, q84 = _quantiles(rates, p_rate, (0.16, 0.5, 0.84))
+    j0 = int(np.argmin(np.abs(rates)))
+    p = float(p_rate[:j0].sum() + 0.5 * p_rate[j0])
+    d0 = _quantiles(depth_grid, post.sum(axis=(1, 2)), (0.5,))[0]
+    length = _quantiles(length_grid, post.sum(axis=(0, 1)), (0.5,))[0]
+    sigma = max(0.5 * (q84 - q16), 0.5 * float(rates[1] - rates[0]))
+    profile = -np.log(np.maximum(p_rate, 1e-300))
+    return DepthTrend(int(t.size), float(t.min()), float(t.max()), float(t.mean()), float(d0), float(length),
+                      float(q50), float(sigma), p, float(alpha), rates, profile)
+
+
+def _quantiles(grid: np.ndarray, p: np.ndarray, qs) -> list:
+    """Quantiles ``qs`` of a distribution p on ``grid`` (linear in the cumulative between points)."""
+    c = np.cumsum(p) - 0.5 * p
+    c = c / max(c[-1] + 0.5 * p[-1], 1e-300)
+    return [float(np.interp(q, c, grid)) for q in qs]
