@@ -289,10 +289,10 @@ def fuse_passes(passes: list, model: FinderModel, base: dict | None, refine: boo
         result.trend_note = (f"no trend: {len(done)} pass(es) at {distinct} distinct time(s); at least "
                              f"{MIN_TREND_PASSES} passes at 2 or more times")
     else:
-        at = fused.at_fused
-        result.trend = trend.depth_trend(model, fused.kind, [q.refinement.band_scales for q in at],
-                                         [q.refinement.band_sigmas for q in at], [q.speed_kmh for q in at],
-                                         [q.time_s for q in at])
+        at = [q for q in fused.at_fused if q.agrees]
+        result.trend = trend.fused_trend(model, fused)
         result.trend_note = (f"the depth at the fused position of {len(at)} passes against their times "
-                             "(estimator/trend.py)")
+                             "(estimator/trend.py)" + ("" if len(at) == len(fused.at_fused) else
+                                                       f"; {len(fused.at_fused) - len(at)} pass(es) placing the "
+                                                       "defect elsewhere left out"))
     return result

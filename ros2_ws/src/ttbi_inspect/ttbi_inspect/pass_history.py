@@ -21,7 +21,7 @@ from ttbi_common.scenario import ScenarioError
 
 from .estimator import twin_runs
 from .estimator.fusion import FusedEstimate, PassRecord, fuse
-from .estimator.trend import DepthTrend, depth_trend
+from .estimator.trend import DepthTrend, fused_trend
 from .model.finder_model import FinderModel
 
 
@@ -50,14 +50,8 @@ class HistoryFusion:
 
 
 def trend_of(model: FinderModel, fused: FusedEstimate) -> DepthTrend | None:
-    """The depth's trend over the fused passes' second stages at the fused position (their
-    sub-band scales and sigmas, speeds and times; trend.depth_trend); None without a fused
-    second stage, with fewer than 3 passes or all at one time."""
-    at = fused.at_fused
-    if fused.kind is None or not at:
-        return None
-    return depth_trend(model, fused.kind, [p.refinement.band_scales for p in at],
-                       [p.refinement.band_sigmas for p in at], [p.speed_kmh for p in at], [p.time_s for p in at])
+    """The depth's trend over the fused passes (trend.fused_trend)."""
+    return fused_trend(model, fused)
 
 
 class PassHistory:

@@ -51,6 +51,12 @@ the fused comb's 0.16-0.24 m, so that with 0.15 m the passes' fits ended at the 
 on the wrong kind."""
 
 
+AGREE_M = 0.15
+"""A pass whose second stage places the defect farther than this from the passes' median (m) is
+left out of the fused position and size (kept in the per-pass list with ``agrees`` false): its
+train's start was estimated a sleeper or more off, which moves where it sees the defect."""
+
+
 @dataclass
 class PassRecord:
     """One inspected pass as fusion needs it: its measurement, the scenario it was inspected with
@@ -72,13 +78,15 @@ class PassAtFused:
     speed_kmh: float
     refinement: Refinement
     size: SizePosterior
+    agrees: bool = True            # within AGREE_M of the passes' median position
 
     def to_json(self) -> dict:
         r, s = self.refinement, self.size
-        return {"pass": self.label, "time_s": self.time_s, "speed_kmh": round(self.speed_kmh, 3),
+        return {"pass": self.label, "time_s": self.time_s, "speed_kmh": round(self.speed_kmh, 3), "agrees": self.agrees,
                 "position_m": r.x_m, "position_sigma_m": r.x_sigma_m, "kind": r.kind,
                 "depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
-                "length_m": s.length_m, "length_range_m": list(s.length_range_m)}
+                "length_m": s.length_m, "length_range_m": list(s.length_range_m),
+                "band_scales": list(r.band_scales), "band_sigmas": list(r.band_sigmas)}
 
 
 @dataclass
@@ -164,11 +172,16 @@ def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.r
     for rec, ref, v in zip(records, refinements, speeds):
         fused.at_fused.append(PassAtFused(rec.label, rec.time_s, v, ref,
                                           size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v)))
-    w = np.array([1.0 / max(ref.x_sigma_m, 1e-6) ** 2 for ref in refinements])
-    fused.position_m = float(np.sum(w * [ref.x_m for ref in refinements]) / np.sum(w))
+    x = np.array([ref.x_m for ref in refinements])
+    agree = np.abs(x - np.median(x)) <= AGREE_M
+    for p, ok in zip(fused.at_fused, agree):
+        p.agrees = bool(ok)
+    w = np.array([1.0 / max(ref.x_sigma_m, 1e-6) ** 2 for ref in refinements]) * agree
+    fused.position_m = float(np.sum(w * x) / np.sum(w))
     fused.position_sigma_m = float(max(np.sqrt(1.0 / np.sum(w)), model.position_floor_m))
     fused.kind = kind
-    nll = size.fused_negative_log_likelihood(model, [ref.band_scales for ref in refinements],
-                                             [ref.band_sigmas for ref in refinements], kind, speeds)
+    kept = [i for i in range(len(refinements)) if agree[i]]
+    nll = size.fused_negative_log_likelihood(model, [refinements[i].band_scales for i in kept],
+                                             [refinements[i].band_sigmas for i in kept], kind, [speeds[i] for i in kept])
     fused.size = size.posterior_from(model, kind, nll)
     return fused

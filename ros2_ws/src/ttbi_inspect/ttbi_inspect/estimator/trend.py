@@ -119,3 +119,15 @@ def _quantiles(grid: np.ndarray, p: np.ndarray, qs) -> list:
     c = np.cumsum(p) - 0.5 * p
     c = c / max(c[-1] + 0.5 * p[-1], 1e-300)
     return [float(np.interp(q, c, grid)) for q in qs]
+
+
+def fused_trend(model: FinderModel, fused) -> DepthTrend | None:
+    """The depth's trend over a fused estimate's passes at the fused position (fusion.FusedEstimate:
+    each pass's sub-band scales and sigmas, speed and time), of those whose second stage agrees
+    with the others on the place (fusion.AGREE_M); None without a fused second stage, with fewer
+    than 3 such passes or all at one time."""
+    at = [p for p in fused.at_fused if p.agrees]
+    if fused.kind is None or not at:
+        return None
+    return depth_trend(model, fused.kind, [p.refinement.band_scales for p in at], [p.refinement.band_sigmas for p in at],
+                       [p.speed_kmh for p in at], [p.time_s for p in at])

@@ -49,8 +49,9 @@ def find_model(scenario: dict) -> tuple:
     for path in _candidates():
         try:
             with open(path) as f:
-                if json.load(f).get("scenario_key") != key:
-                    continue
+                data = json.load(f)
+            if not isinstance(data, dict) or data.get("scenario_key") != key:
+                continue
             return load_model(path), path
         except (OSError, ValueError, FinderModelError):
             continue

@@ -1,7 +1,7 @@
 """The finder's study on held-out twin passes, by what its users meet, in one command.
 
-    python -m ttbi_inspect.offline.evaluate --output DIR [--overwrite] [--scale X] [--no-fusion]
-                                            [--workers N | --scheduler ADDR]
+    python -m ttbi_inspect.offline.evaluate --output DIR [--overwrite] [--scale X] [--only TEXT]
+                                            [--no-fusion] [--workers N | --scheduler ADDR]
 
 Single passes, each category on its own draw of passes (cases.draw_cases, seeds of their own,
 never the tuning seed), each pass inspected with the finder model made for its train and bridge
@@ -20,7 +20,8 @@ never the tuning seed), each pass inspected with the finder model made for its t
 Runs on Dask (a LocalCluster of N workers, or the scheduler at ADDR; ttbi_studies.execute).
 Writes DIR/results.json (every case, estimate and figure), DIR/report.md and DIR/*.png; the
 results are written as the passes come in, so a study stopped early keeps them. ``--scale``
-multiplies every category's number of passes (0.25 for a quick look).
+multiplies every category's number of passes and the fused sets' pools (0.25 for a quick look);
+``--only`` keeps the categories whose name contains its text.
 """
 
 from __future__ import annotations
@@ -129,14 +130,15 @@ def models_for(cats: list) -> dict:
     return out
 
 
-def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, workers: int | None) -> dict:
+def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, workers: int | None,
+              scale: float = 1.0) -> dict:
     """Every category's passes and the many-pass pools on Dask; results.json written as they come."""
     from distributed import as_completed
     from ttbi_studies.execute import dask_client
 
     models = models_for(cats + ([MANY_PASSES] if fusion else []))
     todo = [c for cat in cats for c in category_cases(cat)]
-    pools = fusion_study.study_pools() if fusion else {}
+    pools = fusion_study.study_pools(scale) if fusion else {}
     t0 = time.perf_counter()
     say = lambda text: print(f"evaluate: {text} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)  # noqa: E731
     results, pooled = [], {name: [] for name in pools}
@@ -186,6 +188,7 @@ def main(argv=None) -> int:
     p.add_argument("--overwrite", action="store_true", help="replace an earlier study in the folder")
     p.add_argument("--scale", type=float, default=1.0, help="times as many passes per category (default 1)")
     p.add_argument("--no-fusion", action="store_true", help="single passes only")
+    p.add_argument("--only", help="only the categories whose name contains this text")
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     args = p.parse_args(argv)
@@ -198,10 +201,12 @@ def main(argv=None) -> int:
         return 2
     try:
         out = prepare_output_folder(args.output, args.overwrite)
-        cats = categories(args.scale)
+        cats = [c for c in categories(args.scale) if not args.only or args.only in c.name]
+        if not cats:
+            raise ScenarioError("--only", args.only, "text in a category's name: " + "; ".join(c.name for c in categories()))
         models_for(cats + ([] if args.no_fusion else [MANY_PASSES]))
         load0 = os.getloadavg()
-        run = run_study(out, cats, not args.no_fusion, args.scheduler, args.workers)
+        run = run_study(out, cats, not args.no_fusion, args.scheduler, args.workers, args.scale)
         load1 = os.getloadavg()
     except ScenarioError as exc:
         print(f"error: {exc}", file=sys.stderr)

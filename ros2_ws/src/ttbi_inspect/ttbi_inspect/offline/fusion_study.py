@@ -102,9 +102,7 @@ def trend_of(records: list, model) -> dict:
     out = {"passes": len(ok), "refused": [r for r in records if not isinstance(r, PassRecord)],
            "fused": fused.to_json(), "trend": None}
     if fused.rssi_present and fused.at_fused:
-        a = fused.at_fused
-        tr = trend.depth_trend(model, fused.kind, [p.refinement.band_scales for p in a],
-                               [p.refinement.band_sigmas for p in a], [p.speed_kmh for p in a], [p.time_s for p in a])
+        tr = trend.fused_trend(model, fused)
         out["trend"] = None if tr is None else tr.to_json()
     return out
 
@@ -124,10 +122,12 @@ def shallow_rssi(k: int) -> dict:
     return {"position_m": SHALLOW_POSITION_M, "length_m": SHALLOW_LENGTH_M, "amplitude_m": -SHALLOW_DEPTH_M}
 
 
-def study_pools() -> dict:
-    """The pools of the study's many-pass part, name -> cases (module doc)."""
-    return {"shallow": pool_cases("fuse-shallow", POOL_DEFECT, SEED + 1, shallow_rssi),
-            "free": pool_cases("fuse-free", POOL_FREE, SEED + 2),
+def study_pools(scale: float = 1.0) -> dict:
+    """The pools of the study's many-pass part, name -> cases (module doc); ``scale`` times as many
+    passes in the fused sets' pools (at least SET_SIZE), the trend's always TREND_PASSES."""
+    n = lambda k: max(SET_SIZE, int(round(k * scale)))  # noqa: E731
+    return {"shallow": pool_cases("fuse-shallow", n(POOL_DEFECT), SEED + 1, shallow_rssi),
+            "free": pool_cases("fuse-free", n(POOL_FREE), SEED + 2),
             "growing": pool_cases("trend-growing", TREND_PASSES, SEED + 3, growth_rssi),
             "constant": pool_cases("trend-constant", TREND_PASSES, SEED + 3, constant_rssi)}
 
