@@ -45,14 +45,14 @@ from . import cases, fusion_study, study_metrics, study_report
 
 CALIBRATED = "paper_calibrated_140kmh_rssi_quarter"
 LIGHT = "paper_base_140kmh_rssi_quarter"
-GROUP_DEFECTS = 8
-GROUP_FREE = 4
+GROUP_DEFECTS = 5
+GROUP_FREE = 3
 PRIORS = (("exact", "exact"), ("2 % off", 0.02), ("not told", "none"))
-BRIDGE_OFF_DEFECTS = 16
+BRIDGE_OFF_DEFECTS = 10
 BRIDGE_OFF_FREE = 50
 ACCELERATION_MPS2 = 0.5
-ACCELERATION_DEFECTS = 6
-ACCELERATION_FREE = 3
+ACCELERATION_DEFECTS = 4
+ACCELERATION_FREE = 2
 SEED = 5150
 
 
