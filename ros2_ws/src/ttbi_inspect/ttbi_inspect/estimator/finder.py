@@ -164,8 +164,6 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     if estimate:
         prior = train
         train = estimate_kinematics(meas, base, prior, run)
-        train = _sleeper_that_fits(meas, base, train, np.ones(meas.t_s.size, dtype=bool), run)
-        train.twin_runs += 2
     if train is None:
         raise ScenarioError("--speed-kmh", None, "a speed and axle positions, or a scenario with the bridge model")
     check_whole_pass(meas, train, span_m)
