@@ -170,10 +170,12 @@ def _interval(taus, r, s2, i_best):
 
 
 def _scenario(base, train: TrainKinematics, t_end_s: float, stations, rate, rssi):
-    """The twin's run of ``base``'s train with ``train``'s speed and start, at least until t_end_s."""
+    """The twin's run of ``base``'s train with ``train``'s speed, speed change and start, at least
+    until t_end_s."""
     return twin_runs.variant(base, speed_kmh=train.speed_mps * 3.6, rssi=rssi, random_profile=None,
                              stations=stations, sample_rate_Hz=rate, start_m=train.x0_m,
-                             duration_s=twin_runs.duration_to_cover(base, train, t_end_s))
+                             duration_s=twin_runs.duration_to_cover(base, train, t_end_s),
+                             acceleration_mps2=train.acceleration_mps2)
 
 
 def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=twin_runs.run_accel) -> np.ndarray:
@@ -184,16 +186,29 @@ def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=t
                                    twin_runs.twin_rate_hz(meas.sample_rate_hz), [])), meas.t_s)
 
 
+def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, fitted: Refinement,
+                    smooth: np.ndarray, run=twin_runs.run_accel) -> np.ndarray:
+    """The deck's response (m/s^2, the measurement's samples) to the template defect of ``fitted``'s
+    kind at its position, scaled by its fitted scale: the twin's run with it less the defect-free
+    one, in the full band."""
+    amp = model.template_depth_m if fitted.kind == "bulge" else -model.template_depth_m
+    rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
+                        [{"position_m": fitted.x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
+    return fitted.scale * (_on_times(rec, meas.t_s) - smooth)
+
+
 def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, model: FinderModel,
-           run=twin_runs.run_accel, smooth: np.ndarray | None = None) -> Refinement:
+           run=twin_runs.run_accel, smooth: np.ndarray | None = None, kind: str | None = None,
+           half_width_m: float = SEARCH_HALF_WIDTH_M) -> Refinement:
     """The second stage for a measurement of a pass of ``base``'s train (``train``: its speed and
     where its axles are) with a first-stage position x1_m. ``run(scenario) -> AccelRecord`` runs
-    the twin (in this process by default); ``smooth``: :func:`smooth_response` if already made."""
+    the twin (in this process by default); ``smooth``: :func:`smooth_response` if already made;
+    ``kind``: "cavity" or "bulge" to fit that kind's template only (fusion.py: every pass of a
+    fused set measured against the set's kind), None to let the fit's sign decide; ``half_width_m``:
+    how far from x1_m the defect is sought (m)."""
     t_s, fs = meas.t_s, meas.sample_rate_hz
     rate = twin_runs.twin_rate_hz(fs)
-    # the speed the axles strike x1 with (for a train at constant speed: its speed)
-    v = (train.speed_mps if train.acceleration_mps2 == 0.0
-         else float(np.nanmean(train.speed_at(train.axle_times_s([x1_m])[0]))))
+    v = train.strike_speed_mps(x1_m)
     L = float(base["bridge"]["length_m"])
     template_l = model.template_length_m
     x1 = float(np.clip(x1_m, template_l, L - template_l))
@@ -209,19 +224,19 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
                             [{"position_m": x, "length_m": template_l, "amplitude_m": amp}]))
         return bandpassed(_on_times(rec, t_s) - smooth, fs, model.band_hz)
 
-    amp0 = -model.template_depth_m
+    amp0 = model.template_depth_m if kind == "bulge" else -model.template_depth_m
     d = template(x1, amp0)
     runs += 1
-    taus, a, r = fit_shift_scale(y, d, fs, SEARCH_HALF_WIDTH_M / v)
+    taus, a, r = fit_shift_scale(y, d, fs, half_width_m / v)
     i = int(np.argmin(r))
-    if a[i] < 0.0:
+    if a[i] < 0.0 and kind is None:
         # a bulge: its deck response per mm is larger than a cavity's (6.6 x at 1 mm, 60 mm,
         # 140 km/h on the twin), so the scale is measured against a bulge template
         x1 = float(np.clip(x1 + v * taus[i], template_l, L - template_l))
         amp0 = model.template_depth_m
         d = template(x1, amp0)
         runs += 1
-        taus, a, r = fit_shift_scale(y, d, fs, 0.1 / v)
+        taus, a, r = fit_shift_scale(y, d, fs, min(0.1, half_width_m) / v)
         i = int(np.argmin(r))
     s2 = float(r[i]) / max(y.size - 2, 1)
     x_stat = float(v * _interval(taus, r, s2, i))
