@@ -8,7 +8,7 @@
   rate recovered within its stated sigma (three of them) and reported as growing; a constant
   depth not.
 - Fusion on real twin passes (the one-car train on the calibrated deck): five
-  passes of a 0.15 mm x 70 mm cavity at 0.03 m/s^2 noise two or more of whose single scores are
+  passes of a 0.15 mm x 70 mm cavity at 0.03 m/s^2 noise, two or more of whose single scores are
   below the threshold, fused above it and above every single one, placed within 0.10 m; three defect-free
   passes fused stay below it.
 """
