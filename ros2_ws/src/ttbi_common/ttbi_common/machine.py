@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import platform
 from pathlib import Path
 
@@ -15,3 +16,8 @@ def cpu_model(default: str = "unknown CPU") -> str:
     except OSError:
         pass
     return platform.processor() or default
+
+
+def describe_machine() -> str:
+    """The host, its CPUs and Python, for a report's run line: "node (N CPUs, model, Python x.y.z)"."""
+    return f"{platform.node()} ({os.cpu_count()} CPUs, {cpu_model()}, Python {platform.python_version()})"

@@ -49,11 +49,6 @@ class HistoryFusion:
         return out
 
 
-def trend_of(model: FinderModel, fused: FusedEstimate) -> DepthTrend | None:
-    """The depth's trend over the fused passes (trend.fused_trend)."""
-    return fused_trend(model, fused)
-
-
 class PassHistory:
     """The inspected passes of one bridge (module doc). ``run(scenario) -> AccelRecord`` runs the
     twin for the refits (in this process by default)."""
@@ -96,5 +91,5 @@ class PassHistory:
             fused = fuse(records, self.model, refine=self.refine, run=counted)
         except ScenarioError as exc:
             return HistoryFusion(len(self.records), records, None, None, str(exc), runs, time.monotonic() - start)
-        trend = trend_of(self.model, fused)
+        trend = fused_trend(self.model, fused)
         return HistoryFusion(len(self.records), records, fused, trend, "", runs, time.monotonic() - start)

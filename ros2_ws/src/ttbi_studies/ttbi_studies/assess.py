@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.machine import cpu_model
+from ttbi_common.machine import describe_machine
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_vehicle.hslm import HSLM_NAMES
@@ -104,11 +104,6 @@ def _check_args(args) -> tuple:
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", args.workers, "must be >= 1")
     return parse_trains(args.trains), v_start, v_max
-
-
-def _machine() -> str:
-    import platform
-    return f"{platform.node()} ({os.cpu_count()} CPUs, {cpu_model()}, Python {platform.python_version()})"
 
 
 def _load() -> str:
@@ -257,7 +252,7 @@ def main(argv=None) -> int:
                               info["static_peak_m"][name], resonances[name]) for name in info["trains"]]
         env = envelope(curves)
         gov = governing(curves, info["limit_mps2"])
-        info["run"] = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": _machine(), "wall_time_s": outcome.wall_time_s,
+        info["run"] = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": describe_machine(), "wall_time_s": outcome.wall_time_s,
                        "ran": outcome.done + outcome.failed, "skipped": outcome.skipped, "workers": outcome.workers,
                        "load_before": load_before, "load_after": _load()}
         figures = _figures(out, curves, env, gov, info, plan["scenario"])

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.machine import cpu_model
+from ttbi_common.machine import describe_machine
 from ttbi_common.scenario import ScenarioError
 
 from . import paper_studies as ps
@@ -174,11 +174,6 @@ def make_figures(out: Path, res: dict, data: dict, families) -> dict:
     return files
 
 
-def _machine() -> str:
-    import platform
-    return f"{platform.node()} ({os.cpu_count()} CPUs, {cpu_model()}, Python {platform.python_version()})"
-
-
 def _load() -> str:
     return " / ".join(f"{x:.2f}" for x in os.getloadavg())
 
@@ -254,7 +249,7 @@ def main(argv=None) -> int:
     res["calibration"] = calibration_results(sweeps["calibration"], out / "figures")
     if res["calibration"].get("figure"):
         files["calibration"] = res["calibration"]["figure"]
-    run_info = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": _machine(), "wall_time_s": outcome.wall_time_s,
+    run_info = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": describe_machine(), "wall_time_s": outcome.wall_time_s,
                 "ran": outcome.done + outcome.failed, "skipped": outcome.skipped, "workers": outcome.workers,
                 "load_before": load_before, "load_after": _load(), "total_s": time.monotonic() - wall0}
     res["run"], res["figures"] = run_info, files

@@ -29,7 +29,8 @@ from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, size, twin_runs
-from .kinematics import LOW_BAND_GAP, LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s, scenario_kinematics
+from .kinematics import (LOW_BAND_GAP, LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
+                         scenario_kinematics, sleeper_spacing_m)
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
 
@@ -103,7 +104,7 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
                                  half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
     x0 = train.x0_m + (train.speed_mps - v) * t_mid
-    half = 0.5 * float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    half = 0.5 * sleeper_spacing_m(base)
     struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, train.acceleration_mps2),
                                  run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
                                  x0_window_m=(x0 - half, x0 + half))
@@ -127,7 +128,7 @@ def _sleeper_that_fits(meas: Measurement, base: dict, train: TrainKinematics, ke
     sleeper-passing frequency (kinematics.LOW_BAND_HZ up to LOW_BAND_GAP of it; above it the sleeper
     ringing repeats every spacing and cannot tell them apart): the fits' correlations can tie
     between neighbouring sleepers where an RSSI's response is left in the record."""
-    spacing = float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    spacing = sleeper_spacing_m(base)
     fs = meas.sample_rate_hz
     best = None
     for shift in (0.0, -spacing, spacing):

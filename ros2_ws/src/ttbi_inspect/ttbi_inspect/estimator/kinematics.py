@@ -43,6 +43,7 @@ import numpy as np
 from scipy import ndimage, signal
 
 from ttbi_common.scenario import ScenarioError
+from ttbi_bridge.track_bridge_scenario import parse_track
 from ttbi_vehicle.vehicle_scenario import parse_vehicle
 
 from . import twin_runs
@@ -161,6 +162,11 @@ class TrainKinematics:
         if self.note:
             out["note"] = self.note
         return out
+
+
+def sleeper_spacing_m(scenario: dict) -> float:
+    """The scenario's sleeper spacing (m), as its track is parsed (ttbi_bridge: default 0.6 m)."""
+    return float(parse_track(scenario).sleeper_spacing_m)
 
 
 def scenario_kinematics(scenario: dict, speed_mps: float | None = None) -> TrainKinematics:
@@ -425,7 +431,7 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
-    sleeper_m = float((base.get("track") or {}).get("sleeper_spacing_m", 0.6))
+    sleeper_m = sleeper_spacing_m(base)
     span_m = float(base["bridge"]["length_m"])
     geometry = scenario_kinematics(base)
     duration = float(meas.t_s[-1] - meas.t_s[0])

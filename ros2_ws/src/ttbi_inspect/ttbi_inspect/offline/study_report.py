@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-import platform
 from pathlib import Path
 
 import numpy as np
+
+from ttbi_common.machine import describe_machine
 
 
 def _f(v, digits=3, scale=1.0):
@@ -14,19 +15,6 @@ def _f(v, digits=3, scale=1.0):
 
 def _pct(v):
     return "-" if v is None else f"{100 * v:.0f} %"
-
-
-def _machine() -> str:
-    cpu = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import os
-    return f"{platform.node()} ({os.cpu_count()} CPUs, {cpu or platform.processor()})"
 
 
 def category_table(figures: dict) -> list:
@@ -61,7 +49,7 @@ def many_table(f: dict) -> list:
 def write(out: Path, meta: dict, figures: dict, run: dict, cats: list) -> None:
     """report.md and the plots in ``out``."""
     lines = ["# The RSSI finder on held-out twin passes", "",
-             f"Command: `{meta['command']}` ({meta['where']}) on {_machine()}, {meta['date_utc']} UTC: "
+             f"Command: `{meta['command']}` ({meta['where']}) on {describe_machine()}, {meta['date_utc']} UTC: "
              f"{meta['wall_s'] / 60:.1f} min (the passes {meta['wall_passes_s'] / 60:.1f} min); load average "
              f"{meta['load_average_before'][0]:.1f} before, {meta['load_average_after'][0]:.1f} after.", "",
              "Every pass is a twin run the finder never saw (seeds of their own), with sensor noise of 0.005-0.05 "
