@@ -104,24 +104,34 @@ def peak_half_width_m(x_m: np.ndarray, z: np.ndarray, floor_m: float) -> float:
     return float(max(0.5 * (x_m[hi] - x_m[lo]), floor_m))
 
 
-def strikes_speed_mps(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics,
-                      span_m: float, model: FinderModel, half_width: float = 0.05, step: float = 0.0002) -> float:
-    """The train's speed at t = 0 (m/s) that lines up an RSSI's strikes best, its speed change kept:
-    the comb's peak over the span (and a little beyond it, so that the start's error is absorbed)
-    for speeds train.speed_mps (1 +- half_width). Only the defect's place relative to the train enters the strike times, so
-    the speed comes out of the long axle spacings (17 m between a car's bogies) without the start."""
+def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics,
+                       span_m: float, model: FinderModel, half_width: float = 0.05,
+                       step: float = 0.0002) -> tuple[float, float]:
+    """The train's speed at t = 0 (m/s) and its speed change (m/s^2) that line up an RSSI's strikes
+    best: the comb's peak over the span (and a little beyond it, so that the start's error is
+    absorbed). Only the defect's place relative to the train enters the strike times, so they come
+    out of the long axle spacings (17 m between a car's bogies) without the start.
+
+    Speeds train.speed_mps (1 +- half_width) in steps of 10 ``step``, with the train's speed change
+    and with none (a first fit's speed change can be wrong by as much as the range it searched:
+    measured -0.93 m/s^2 for a three-car train at constant speed whose 1.5 mm RSSI rang the deck);
+    then, with the better of the two, speeds within 10 ``step`` of the best in ``step``. The speed
+    change is not sought finer here: a car's four strikes span too short a time to tell it (the
+    comb's peak then chose the end of any range tried), and the kinematics fit after this one
+    seeks it along the ridge of equal speed (kinematics.estimate_kinematics)."""
     bp = bandpassed(acc_mps2, fs_hz, model.band_hz)
     bp = bp / robust_sigma(bp)
     x = np.arange(-2.0, span_m + 2.0 + 1e-9, model.grid_step_m)
 
-    def peak(v):
-        moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m, train.acceleration_mps2)
+    def peak(v, a):
+        moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m, float(a))
         return float(coherent_comb(bp, float(t_s[0]), fs_hz, moved.axle_times_s(x), model.ring_s).max())
 
-    speeds = train.speed_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, 10 * step))
-    best = float(speeds[int(np.argmax([peak(v) for v in speeds]))])
-    fine = best * (1.0 + np.arange(-10 * step, 10 * step + 1e-12, step))
-    return float(fine[int(np.argmax([peak(v) for v in fine]))])
+    coarse = [(peak(v, a), float(v), float(a)) for a in sorted({float(train.acceleration_mps2), 0.0})
+              for v in train.speed_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, 10 * step))]
+    _, v_best, a = max(coarse)
+    fine = v_best * (1.0 + np.arange(-10 * step, 10 * step + 1e-12, step))
+    return float(fine[int(np.argmax([peak(v, a) for v in fine]))]), a
 
 
 def detect(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics, span_m: float,

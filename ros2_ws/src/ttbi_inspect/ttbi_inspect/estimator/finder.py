@@ -29,7 +29,7 @@ from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, size, twin_runs
-from .kinematics import (LOW_BAND_GAP, LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
+from .kinematics import (LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
                          scenario_kinematics, sleeper_spacing_m)
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
@@ -86,26 +86,36 @@ CLEANED_HALF_WIDTH = 0.01
 """The last kinematics fit of a pass with a strong RSSI searches the speed +-1 % about the strikes'."""
 
 
+SLEEPER_SHIFTS_MAX = 3
+"""The last step of a pass with a strong RSSI tries the train this many sleeper spacings ahead and
+behind at most (one first, further while the outermost fits best)."""
+
+
 def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> TrainKinematics:
     """The kinematics of a pass whose RSSI rings the deck strongly (STRIKES_MIN_SCORE): the RSSI's
     response is not in the twin's defect-free pass the kinematics fit against, and pulls it (a
     long or deep one by a sleeper spacing or more). So:
 
-    1. the strikes line up only at the train's speed: that speed (detect.strikes_speed_mps), the
-       start moved so that the train is where the first fit had it at mid-pass, and the start
-       fitted again without the strikes (strike_masks), within half a sleeper spacing;
+    1. the strikes line up only at the train's speed and speed change: those
+       (detect.strikes_kinematics), the start moved so that the train is where the first fit had
+       it at mid-pass, and the start fitted again without the strikes (strike_masks), within half
+       a sleeper spacing;
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
-    3. the kinematics fitted again on that record without the strikes, the speed within
-       CLEANED_HALF_WIDTH of the strikes', the start anywhere the record holds the whole pass."""
+    3. the kinematics fitted again on that record without the strikes, the start anywhere the
+       record holds the whole pass, twice: the speed within CLEANED_HALF_WIDTH of the strikes',
+       and the strikes' speed kept (measured: at 175 km/h a one-car fit drifted 0.6 % from the
+       strikes' speed, which was right to 0.03 %; the next step chooses between the two);
+    4. of those two trains, each also whole sleeper spacings ahead or behind, the one whose twin's
+       pass with the RSSI explains the record best (_sleeper_with_the_rssi)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
-    v = detect.strikes_speed_mps(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
-                                 half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
+    v, a = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
+                                     half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
-    x0 = train.x0_m + (train.speed_mps - v) * t_mid
+    x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
     half = 0.5 * sleeper_spacing_m(base)
-    struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, train.acceleration_mps2),
+    struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, a),
                                  run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
                                  x0_window_m=(x0 - half, x0 + half))
     check_whole_pass(meas, struck, span_m)
@@ -115,34 +125,75 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     cleaned = Measurement(meas.t_s, meas.acc_mps2 - rssi, meas.stations)
     final = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
                                 half_width=CLEANED_HALF_WIDTH)
-    final = _sleeper_that_fits(cleaned, base, final, strike_masks(final, fitted.x_m, meas.t_s)[0], run)
-    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + 2
+    # the cleaned record's fit with its speed and with the strikes': the one the full model explains best
+    at_strikes = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
+                                     half_width=0.0)
+    runs, best = at_strikes.twin_runs, None
+    for cand in (final, at_strikes):
+        chosen, left, made = _sleeper_with_the_rssi(meas, base, model, cand, _moved_with(fitted.x_m, struck, cand),
+                                                    fitted.kind, run)
+        runs += made
+        if best is None or left < best[0]:
+            best = (left, chosen)
+    final = dataclasses.replace(best[1], twin_runs=final.twin_runs, note=final.note)
+    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + runs
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
     return final
 
 
-def _sleeper_that_fits(meas: Measurement, base: dict, train: TrainKinematics, keep, run) -> TrainKinematics:
-    """Of ``train`` and the same train one sleeper spacing ahead or behind, the one whose twin's
-    defect-free pass leaves the least of the record (its samples ``keep``) unexplained below the
-    sleeper-passing frequency (kinematics.LOW_BAND_HZ up to LOW_BAND_GAP of it; above it the sleeper
-    ringing repeats every spacing and cannot tell them apart): the fits' correlations can tie
-    between neighbouring sleepers where an RSSI's response is left in the record."""
+def _moved_with(x_m: float, before: TrainKinematics, after: TrainKinematics) -> float:
+    """Where (m) the leading axle of ``after`` is when that of ``before`` reaches ``x_m``: an RSSI
+    placed with ``before``, placed with ``after`` (its strikes come at the same times)."""
+    t = float(before.axle_times_s([x_m])[0, 0])
+    return float(after.x0_m + after.speed_mps * t + 0.5 * after.acceleration_mps2 * t * t)
+
+
+def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, train: TrainKinematics, x_rssi_m: float,
+                           kind: str, run) -> tuple[TrainKinematics, float, int]:
+    """Of ``train`` and the same train whole sleeper spacings ahead or behind (the RSSI at
+    ``x_rssi_m``, m, as many spacings along: its strikes then come at the same times), the one
+    whose twin's pass explains the record best: the defect-free pass plus the template of ``kind``
+    fitted to the RSSI (locate.refine, locate.fitted_response) taken off, the least energy left
+    between LOW_BAND_HZ[0] and 0.45 fs over the whole record (least squares on the full model).
+    The sleeper ringing repeats every spacing and the forced response nearly so, which is why the
+    defect-free fits can tie; the RSSI's own ringing at the stations does not: where on the span
+    it rings them tells the spacings apart. Shifts of one spacing first, further (up to
+    SLEEPER_SHIFTS_MAX) while the outermost fits best. Returns (that train, the energy left, the
+    twin runs made)."""
     spacing = sleeper_spacing_m(base)
+    span_m = float(base["bridge"]["length_m"])
     fs = meas.sample_rate_hz
-    best = None
-    for shift in (0.0, -spacing, spacing):
-        cand = dataclasses.replace(train, x0_m=train.x0_m + shift)
+    band = (LOW_BAND_HZ[0], 0.45 * fs)
+    tried, runs = {}, 0
+
+    def left_over(k: int):
+        nonlocal runs
+        cand = dataclasses.replace(train, x0_m=train.x0_m + k * spacing)
         try:
-            check_whole_pass(meas, cand, float(base["bridge"]["length_m"]))
+            check_whole_pass(meas, cand, span_m)
         except ScenarioError:
-            continue
-        band = (LOW_BAND_HZ[0], min(LOW_BAND_GAP * train.speed_mps / spacing, 0.45 * fs))
-        rest = locate.bandpassed(meas.acc_mps2 - locate.smooth_response(meas, base, cand, run), fs, band)
-        energy = float(np.sum(rest[np.asarray(keep, dtype=bool)] ** 2))
-        if best is None or energy < best[0]:
-            best = (energy, cand)
-    return best[1]
+            return None
+        smooth = locate.smooth_response(meas, base, cand, run)
+        fitted = locate.refine(meas, x_rssi_m + k * spacing, base, cand, model, run=run, smooth=smooth, kind=kind,
+                               half_width_m=0.5 * spacing)
+        rest = meas.acc_mps2 - smooth - locate.fitted_response(meas, base, cand, model, fitted, smooth, run)
+        runs += 3
+        return float(np.sum(locate.bandpassed(rest, fs, band) ** 2)), cand
+
+    for k in (0, -1, 1):
+        tried[k] = left_over(k)
+    for direction in (-1, 1):
+        k = direction
+        while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and \
+                min((v[0], j) for j, v in tried.items() if v is not None)[1] == k:
+            k += direction
+            tried[k] = left_over(k)
+    fits = [(v[0], j) for j, v in tried.items() if v is not None]
+    if not fits:
+        return train, np.inf, runs
+    left, k = min(fits)
+    return tried[k][1], left, runs
 
 
 def _stages_one(model, meas, train, span_m, base, run):

@@ -260,15 +260,20 @@ def _reference(base: dict, meas: Measurement, v_ref: float, x_ref: float, x_end:
     return rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, low_band)
 
 
-def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_pass):
+def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_pass, dropped=None):
     """For every (v, a) of ``pairs``: the measured record against the reference warped to the
     train's position, correlated at every lag (FFT) in both bands; the lag is where their sum peaks
     (the sleeper ringing repeats every sleeper spacing, the weight's response along the train's
     bogies: where both agree is the one start), among the lags whose start lets the record hold the
-    whole pass (``whole_pass(v, a) -> (x0_min, x0_max)``, m). Returns (that sum per pair; of the
+    whole pass (``whole_pass(v, a) -> (x0_min, x0_max)``, m). ``dropped``: per band (high, low), 1
+    on the samples left out of the fit (their measurement set to zero) or None; each lag's
+    correlation is then normalised by the warped reference's energy on the samples kept at that
+    lag (else a lag that puts the reference's strong part on the left-out samples is favoured:
+    measured, a speed 0.6 % off on a one-car pass whose strikes were left out). Returns (that sum per pair; of the
     best pair: the speed v0 at t = 0, a, x0 (m) and the correlations of the low and the high band
     there; _start_at_lag).""" 
     t_ref, r_high, r_low = ref
+    dropped = dropped or (None, None)
     tt = t_s - t_s[0]
     n = tt.size
     fs = 1.0 / float(np.median(np.diff(t_s)))
@@ -279,10 +284,14 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
     for k, (v, a) in enumerate(pairs):
         s = (x_centre - x_ref + v * tt + 0.5 * a * tt * tt) / v_ref
         c = {}
-        for band, m, r, norm in (("high", m_high, r_high, norm_high), ("low", m_low, r_low, norm_low)):
+        for band, m, r, norm, out in (("high", m_high, r_high, norm_high, dropped[0]),
+                                      ("low", m_low, r_low, norm_low, dropped[1])):
             warped = np.column_stack([np.interp(s, t_ref, r[:, j], left=0.0, right=0.0) for j in range(r.shape[1])])
+            energy = np.full(2 * n - 1, np.sum(warped ** 2))
+            if out is not None:
+                energy = energy - signal.correlate(out, np.sum(warped ** 2, axis=1), mode="full", method="fft")
             c[band] = sum(signal.correlate(m[:, j], warped[:, j], mode="full", method="fft")
-                          for j in range(m.shape[1])) / (norm * np.sqrt(np.sum(warped ** 2)) + 1e-30)
+                          for j in range(m.shape[1])) / (norm * np.sqrt(np.maximum(energy, 0.0)) + 1e-30)
         both = c["high"] + c["low"]
         x0_min, x0_max = whole_pass(v, a)
         x0_lags = _start_at_lag(x_centre, v, a, tau)[0]
@@ -374,6 +383,7 @@ class _Prepared:
     """What a warp search needs of one reference run: the measured bands, the reference's, the
     bands themselves and the whole-pass rule."""
     m_bands: tuple
+    dropped: tuple
     ref: tuple
     v_ref: float
     x_ref: float
@@ -395,14 +405,16 @@ def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper
     geometry = scenario_kinematics(base)
     whole_pass = whole_pass_starts(float(base["bridge"]["length_m"]), float(geometry.axle_offsets_m[-1]),
                                    float(meas.t_s[-1] - meas.t_s[0]), x0_window_m)
-    return _Prepared(m_bands, ref, v_ref, x_ref, x_centre, (high, low), whole_pass)
+    dropped = tuple(None if np.all(k > 0.0) else 1.0 - k[:, 0] for k in keep)
+    return _Prepared(m_bands, dropped, ref, v_ref, x_ref, x_centre, (high, low), whole_pass)
 
 
 def _search(meas, prepared: _Prepared, pairs):
     """The warp search over ``pairs`` (v, a) against a prepared reference, among the starts that
     hold the whole pass: (corr per pair, v, a, x0, (low, high) correlations, bands)."""
     corr, v, a, x0, c_low, c_high = _warp_search(meas.t_s, *prepared.m_bands, prepared.ref, prepared.v_ref,
-                                                 prepared.x_ref, prepared.x_centre, pairs, prepared.whole_pass)
+                                                 prepared.x_ref, prepared.x_centre, pairs, prepared.whole_pass,
+                                                 prepared.dropped)
     return corr, v, a, x0, (c_low, c_high), prepared.bands
 
 
