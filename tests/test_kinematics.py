@@ -9,6 +9,8 @@ within 0.10 m, at constant speed and braking or accelerating at 0.5 m/s^2.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -63,3 +65,62 @@ def test_a_record_without_a_train_is_refused():
     quiet = Measurement(meas.t_s, np.random.default_rng(5).normal(0.0, 0.02, meas.acc_mps2.shape), meas.stations)
     with pytest.raises(ScenarioError, match="a pass of the scenario's train on its bridge that the twin recognises"):
         estimate_kinematics(quiet, base, scenario_kinematics(base))
+
+
+# Passes whose RSSI rings the deck strongly (the finder's refit without it: estimator/finder.py),
+# drawn by offline/cases.py; both went astray before that refit was mended and are kept here.
+ONE_CAR_SLOW = {"id": "one-car-slow", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1, "speed_kmh": 66.1,
+                "start_m": -2.879, "profile": {"psd": "fra_class_6", "seed": 718305001,
+                                               "wavelength_range_m": [3.0, 50.0]},
+                "stations": [1, 2, 5, 7], "noise_mps2": 0.0411, "noise_seed": 1256558055,
+                "rssi": {"position_m": 6.683, "length_m": 0.121, "amplitude_m": 0.001442},
+                "bridge_off": None, "acceleration_mps2": 0.0, "prior": "exact"}
+THREE_CARS = {"id": "three-cars", "deck": "paper_base_140kmh_rssi_quarter", "cars": 3, "speed_kmh": 81.7,
+              "start_m": -1.323, "profile": {"psd": "fra_class_4", "seed": 1900628807,
+                                             "wavelength_range_m": [3.0, 50.0]},
+              "stations": [1, 2, 3, 4, 5, 6, 7], "noise_mps2": 0.0374, "noise_seed": 93721901,
+              "rssi": {"position_m": 7.564, "length_m": 0.142, "amplitude_m": 0.001479},
+              "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
+
+
+def test_a_strong_rssi_does_not_move_the_train_by_a_sleeper():
+    """A 1.4 mm x 121 mm bulge struck by a one-car train at 66 km/h on the calibrated deck, four
+    stations, 0.041 m/s^2 noise: the kinematics fitted on the record without the RSSI's response
+    had chosen the train one sleeper spacing (0.6 m) ahead, and the bulge with it; the twin's pass
+    with the fitted RSSI tells the spacings apart."""
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(ONE_CAR_SLOW["deck"], ONE_CAR_SLOW["cars"])
+    model, _ = find_model(nominal)
+    result = cases.run_case(ONE_CAR_SLOW, model, nominal=nominal)
+    assert result["error"] is None, result["error"]
+    errors, estimate = result["kinematics"], result["estimate"]
+    print(f"speed {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
+          f"bulge at {estimate['position_m']:.3f} m (true 6.683 m)")
+    assert abs(errors["speed_error"]) < 0.003
+    assert abs(errors["x0_error_m"]) < 0.10
+    assert estimate["rssi_present"] and estimate["kind"] == "bulge"
+    assert estimate["position_m"] == pytest.approx(6.683, abs=0.05)
+
+
+def test_the_strikes_tell_the_speed_when_the_first_fit_has_a_wrong_speed_change():
+    """A three-car train at a constant 81.7 km/h over a 1.5 mm bulge, no speed told: the first fit
+    had -0.93 m/s^2 and a speed 11.6 % high. The strikes line up at the true speed and no speed
+    change (detect.strikes_kinematics), which the first fit's speed change alone had missed by
+    2.6 %."""
+    from ttbi_inspect.estimator import detect, locate
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(THREE_CARS["deck"], THREE_CARS["cars"])
+    model, _ = find_model(nominal)
+    meas = cases.measure(THREE_CARS, nominal)
+    truth = scenario_kinematics(nominal, THREE_CARS["speed_kmh"] / 3.6)
+    first_fit = dataclasses.replace(truth, speed_mps=truth.speed_mps * 1.116, x0_m=THREE_CARS["start_m"] - 2.59,
+                                    acceleration_mps2=-0.93)
+    excess = meas.acc_mps2 - locate.smooth_response(meas, nominal, first_fit)
+    v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, first_fit, 16.0, model, half_width=0.4)
+    print(f"strikes: {v * 3.6:.3f} km/h (true {THREE_CARS['speed_kmh']}), {a:+.2f} m/s2")
+    assert told and abs(a) < 0.05
+    assert v == pytest.approx(truth.speed_mps, rel=0.001)

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import signal
 
 from ..model.finder_model import FinderModel
-from .kinematics import TrainKinematics
+from .kinematics import ACCELERATIONS_MPS2, TrainKinematics
 
 
 @dataclass
@@ -49,6 +49,7 @@ class Detection:
     x_grid_m: np.ndarray
     comb: np.ndarray           # C(x), normalised to the background (robust sigmas)
     sigma_m: float             # half-width of the comb peak at half its height (at least the grid step)
+    dof: int = 1               # degrees of freedom of C for noise alone (window samples x stations)
 
 
 def band(band_hz: tuple, fs_hz: float) -> tuple[float, float]:
@@ -104,9 +105,18 @@ def peak_half_width_m(x_m: np.ndarray, z: np.ndarray, floor_m: float) -> float:
     return float(max(0.5 * (x_m[hi] - x_m[lo]), floor_m))
 
 
+STRIKES_ACCELERATION_STEP_MPS2 = 0.1
+STRIKES_TIME_RESOLUTION_S = 0.002
+"""The strikes tell the train's speed change where a change of STRIKES_ACCELERATION_STEP_MPS2
+moves the first and last strikes by at least STRIKES_TIME_RESOLUTION_S (s) against the middle
+ones (a T^2 / (8 v), T the train's length over its speed): measured, the comb's peak chose the end
+of a +-0.2 m/s^2 range for a one-car train at 66 km/h (1.6 ms for 0.2 m/s^2) and peaked sharply at
+the true change for a three-car one at 82 km/h (56 ms for 0.93 m/s^2)."""
+
+
 def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics,
                        span_m: float, model: FinderModel, half_width: float = 0.05,
-                       step: float = 0.0002) -> tuple[float, float]:
+                       step: float = 0.0002) -> tuple[float, float, bool]:
     """The train's speed at t = 0 (m/s) and its speed change (m/s^2) that line up an RSSI's strikes
     best: the comb's peak over the span (and a little beyond it, so that the start's error is
     absorbed). Only the defect's place relative to the train enters the strike times, so they come
@@ -115,23 +125,49 @@ def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, trai
     Speeds train.speed_mps (1 +- half_width) in steps of 10 ``step``, with the train's speed change
     and with none (a first fit's speed change can be wrong by as much as the range it searched:
     measured -0.93 m/s^2 for a three-car train at constant speed whose 1.5 mm RSSI rang the deck);
-    then, with the better of the two, speeds within 10 ``step`` of the best in ``step``. The speed
-    change is not sought finer here: a car's four strikes span too short a time to tell it (the
-    comb's peak then chose the end of any range tried), and the kinematics fit after this one
-    seeks it along the ridge of equal speed (kinematics.estimate_kinematics)."""
+    then, with the better of the two, speeds within 10 ``step`` of the best in ``step``; where the
+    strikes tell the speed change (STRIKES_TIME_RESOLUTION_S), speed changes over the whole range
+    in STRIKES_ACCELERATION_STEP_MPS2 and a tenth of it, each with the speed at the strikes' mean
+    time (where they tell it) searched the same way. Where the best lines the strikes up by less
+    than START_SIGMAS standard deviations of the comb's peak (start_positions) better than the
+    train's own speed and speed change do, these are returned (measured: a 0.42 mm x 28 mm bulge
+    under one car, its four strikes lined up best 4.9 % off a first fit right to 0.3 %). Returns
+    (v, a, whether the strikes told a)."""
     bp = bandpassed(acc_mps2, fs_hz, model.band_hz)
     bp = bp / robust_sigma(bp)
     x = np.arange(-2.0, span_m + 2.0 + 1e-9, model.grid_step_m)
+    t0 = float(t_s[0])
 
-    def peak(v, a):
+    def comb(v, a):
         moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m, float(a))
-        return float(coherent_comb(bp, float(t_s[0]), fs_hz, moved.axle_times_s(x), model.ring_s).max())
+        c = coherent_comb(bp, t0, fs_hz, moved.axle_times_s(x), model.ring_s)
+        i = int(np.argmax(c))
+        return float(c[i]), moved, float(x[i])
 
-    coarse = [(peak(v, a), float(v), float(a)) for a in sorted({float(train.acceleration_mps2), 0.0})
+    coarse = [(comb(v, a)[0], float(v), float(a)) for a in sorted({float(train.acceleration_mps2), 0.0})
               for v in train.speed_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, 10 * step))]
     _, v_best, a = max(coarse)
-    fine = v_best * (1.0 + np.arange(-10 * step, 10 * step + 1e-12, step))
-    return float(fine[int(np.argmax([peak(v, a) for v in fine]))]), a
+    fine = [(comb(v, a)[0], float(v), a) for v in v_best * (1.0 + np.arange(-10 * step, 10 * step + 1e-12, step))]
+    best = max(fine)
+    duration_s = -float(train.axle_offsets_m[-1]) / best[1]
+    told = STRIKES_ACCELERATION_STEP_MPS2 * duration_s ** 2 / (8.0 * best[1]) >= STRIKES_TIME_RESOLUTION_S
+    if told:
+        for a_step, a_range, v_step in ((STRIKES_ACCELERATION_STEP_MPS2, 1.0, 10 * step),
+                                        (0.1 * STRIKES_ACCELERATION_STEP_MPS2, STRIKES_ACCELERATION_STEP_MPS2, step)):
+            _, v0, a0 = best
+            _, moved, x_peak = comb(v0, a0)
+            t_strikes = float(np.nanmean(moved.axle_times_s([x_peak])[0])) - t0
+            v_mid = v0 + a0 * t_strikes
+            steps = a0 + a_step * np.arange(-round(a_range / a_step), round(a_range / a_step) + 1)
+            for a in np.clip(steps, *ACCELERATIONS_MPS2):
+                for v in v_mid * (1.0 + np.arange(-10 * v_step, 10 * v_step + 1e-12, v_step)):
+                    best = max(best, (comb(v - a * t_strikes, a)[0], float(v - a * t_strikes), float(a)))
+    # only strikes that line up clearly better than at the train's own kinematics tell them
+    dof = max(1, int(round(model.ring_s * fs_hz))) * bp.shape[1]
+    if best[0] - comb(train.speed_mps, train.acceleration_mps2)[0] < \
+            START_SIGMAS * np.sqrt(2.0 * dof + 4.0 * max(best[0] - dof, 0.0)):
+        return float(train.speed_mps), float(train.acceleration_mps2), False
+    return best[1], best[2], told
 
 
 def detect(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKinematics, span_m: float,
@@ -149,4 +185,31 @@ def detect(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKine
     z = (c - np.median(c)) / np.sqrt(2.0 * dof)
     i = int(np.argmax(z))
     return Detection(float(z[i]), bool(z[i] > model.threshold), float(model.threshold), float(x[i]), x, z,
-                     peak_half_width_m(x, z, model.grid_step_m))
+                     peak_half_width_m(x, z, model.grid_step_m), dof)
+
+
+START_SIGMAS = 2.0
+"""The second stage starts from the comb's peaks within this many of the highest one's standard
+deviations below it (start_positions)."""
+
+
+def start_positions(det: Detection, separation_m: float, most: int) -> list:
+    """Where the second stage starts (m): the comb's highest peak, and its other local peaks as high
+    as it within START_SIGMAS of its spread, each farther than ``separation_m`` from those before
+    (at most ``most``, highest first). The spread of the comb at a peak of height z (noise-only
+    sigmas, ``dof`` degrees of freedom): a non-central chi-square of non-centrality
+    lambda = z sqrt(2 dof) has variance 2 dof + 4 lambda, so z's standard deviation is
+    sqrt(1 + 2 z sqrt(2 / dof)): a strong RSSI's comb is sure of its peak, a weak or short one's can
+    be flat over a metre (measured: a 0.62 mm x 40 mm bulge at 9.20 m under three cars at 157 km/h,
+    z = 14.3 at 9.88 m and 10.9 at the bulge)."""
+    z, x = det.comb, det.x_grid_m
+    top = float(z.max())
+    floor = top - START_SIGMAS * np.sqrt(1.0 + 2.0 * max(top, 0.0) * np.sqrt(2.0 / max(det.dof, 1)))
+    peaks = [i for i in range(1, z.size - 1) if z[i] >= z[i - 1] and z[i] >= z[i + 1] and z[i] >= floor]
+    out = []
+    for i in sorted(peaks, key=lambda j: -z[j]):
+        if all(abs(x[i] - y) > separation_m for y in out):
+            out.append(float(x[i]))
+        if len(out) == most:
+            break
+    return out if det.x_m in out else [det.x_m] + out[:most - 1]

@@ -86,6 +86,9 @@ CLEANED_HALF_WIDTH = 0.01
 """The last kinematics fit of a pass with a strong RSSI searches the speed +-1 % about the strikes'."""
 
 
+SAME_SPEED = 2e-4
+SAME_START_M = 0.01
+"""Two fits of a pass closer than this in speed (relative) and start (m) are one candidate."""
 SLEEPER_SHIFTS_MAX = 3
 """The last step of a pass with a strong RSSI tries the train this many sleeper spacings ahead and
 behind at most (one first, further while the outermost fits best)."""
@@ -99,43 +102,43 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     1. the strikes line up only at the train's speed and speed change: those
        (detect.strikes_kinematics), the start moved so that the train is where the first fit had
        it at mid-pass, and the start fitted again without the strikes (strike_masks), within half
-       a sleeper spacing;
+       a sleeper spacing; where the strikes tell the speed change (a long train), it is held in
+       this fit and the next ones;
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
     3. the kinematics fitted again on that record without the strikes, the start anywhere the
        record holds the whole pass, twice: the speed within CLEANED_HALF_WIDTH of the strikes',
        and the strikes' speed kept (measured: at 175 km/h a one-car fit drifted 0.6 % from the
        strikes' speed, which was right to 0.03 %; the next step chooses between the two);
-    4. of those two trains, each also whole sleeper spacings ahead or behind, the one whose twin's
-       pass with the RSSI explains the record best (_sleeper_with_the_rssi)."""
+    4. of those two trains, and the better of them also whole sleeper spacings ahead or behind,
+       the one whose twin's pass with the RSSI explains the record best (_sleeper_with_the_rssi)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
-    v, a = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
-                                     half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
+    v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
+                                           half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
+    refit = {"held_acceleration_mps2": a if told else None, "min_score": 0.0}
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
     x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
     half = 0.5 * sleeper_spacing_m(base)
     struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, a),
                                  run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
-                                 x0_window_m=(x0 - half, x0 + half))
+                                 x0_window_m=(x0 - half, x0 + half), **refit)
     check_whole_pass(meas, struck, span_m)
     smooth, det = _stages_one(model, meas, struck, span_m, base, run)
-    fitted = locate.refine(meas, det.x_m, base, struck, model, run=run, smooth=smooth)
+    fitted = locate.refine_from_peaks(meas, det, base, struck, model, run=run, smooth=smooth)
     rssi = locate.fitted_response(meas, base, struck, model, fitted, smooth, run)
     cleaned = Measurement(meas.t_s, meas.acc_mps2 - rssi, meas.stations)
     final = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
-                                half_width=CLEANED_HALF_WIDTH)
+                                half_width=CLEANED_HALF_WIDTH, **refit)
     # the cleaned record's fit with its speed and with the strikes': the one the full model explains best
     at_strikes = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
-                                     half_width=0.0)
-    runs, best = at_strikes.twin_runs, None
-    for cand in (final, at_strikes):
-        chosen, left, made = _sleeper_with_the_rssi(meas, base, model, cand, _moved_with(fitted.x_m, struck, cand),
-                                                    fitted.kind, run)
-        runs += made
-        if best is None or left < best[0]:
-            best = (left, chosen)
-    final = dataclasses.replace(best[1], twin_runs=final.twin_runs, note=final.note)
+                                     half_width=0.0, **refit)
+    same = abs(at_strikes.speed_mps / final.speed_mps - 1.0) < SAME_SPEED and abs(at_strikes.x0_m - final.x0_m) < \
+        SAME_START_M and abs(at_strikes.acceleration_mps2 - final.acceleration_mps2) < 1e-9
+    candidates = [(t, _moved_with(fitted.x_m, struck, t)) for t in ((final,) if same else (final, at_strikes))]
+    chosen, runs = _sleeper_with_the_rssi(meas, base, model, candidates, fitted.kind, run)
+    runs += at_strikes.twin_runs
+    final = dataclasses.replace(chosen, twin_runs=final.twin_runs, note=final.note)
     final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + runs
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
@@ -149,25 +152,26 @@ def _moved_with(x_m: float, before: TrainKinematics, after: TrainKinematics) -> 
     return float(after.x0_m + after.speed_mps * t + 0.5 * after.acceleration_mps2 * t * t)
 
 
-def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, train: TrainKinematics, x_rssi_m: float,
-                           kind: str, run) -> tuple[TrainKinematics, float, int]:
-    """Of ``train`` and the same train whole sleeper spacings ahead or behind (the RSSI at
-    ``x_rssi_m``, m, as many spacings along: its strikes then come at the same times), the one
-    whose twin's pass explains the record best: the defect-free pass plus the template of ``kind``
-    fitted to the RSSI (locate.refine, locate.fitted_response) taken off, the least energy left
-    between LOW_BAND_HZ[0] and 0.45 fs over the whole record (least squares on the full model).
-    The sleeper ringing repeats every spacing and the forced response nearly so, which is why the
-    defect-free fits can tie; the RSSI's own ringing at the stations does not: where on the span
-    it rings them tells the spacings apart. Shifts of one spacing first, further (up to
-    SLEEPER_SHIFTS_MAX) while the outermost fits best. Returns (that train, the energy left, the
-    twin runs made)."""
+def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, candidates: list, kind: str,
+                           run) -> tuple[TrainKinematics, int]:
+    """Of the ``candidates`` [(train, where it places the RSSI, m)], and the best of them also whole
+    sleeper spacings ahead or behind (the RSSI as many spacings along: its strikes then come at the
+    same times), the one whose twin's pass explains the record best: least squares on the full
+    model, the energy left once the defect-free pass is taken off, below the detection band (from
+    LOW_BAND_HZ[0]) and, in it, once the template of ``kind`` fitted to the RSSI is taken off too
+    (locate.refine's residual). The sleeper ringing repeats every spacing and the forced response
+    nearly so, which is why the defect-free fits can tie; the RSSI's own ringing at the stations
+    does not: where on the span it rings them tells the spacings apart. Shifts of one spacing
+    first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best. Two twin runs per
+    train tried. Returns (that train, the twin runs made)."""
     spacing = sleeper_spacing_m(base)
     span_m = float(base["bridge"]["length_m"])
     fs = meas.sample_rate_hz
-    band = (LOW_BAND_HZ[0], 0.45 * fs)
-    tried, runs = {}, 0
+    below = (LOW_BAND_HZ[0], model.band_hz[0])
+    runs = 0
 
-    def left_over(k: int):
+    def left_over(train: TrainKinematics, x_rssi_m: float, k: int):
+        """(energy left ((m/s^2)^2 over samples and stations), the train) k spacings along, or None."""
         nonlocal runs
         cand = dataclasses.replace(train, x0_m=train.x0_m + k * spacing)
         try:
@@ -177,23 +181,26 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, tr
         smooth = locate.smooth_response(meas, base, cand, run)
         fitted = locate.refine(meas, x_rssi_m + k * spacing, base, cand, model, run=run, smooth=smooth, kind=kind,
                                half_width_m=0.5 * spacing)
-        rest = meas.acc_mps2 - smooth - locate.fitted_response(meas, base, cand, model, fitted, smooth, run)
-        runs += 3
-        return float(np.sum(locate.bandpassed(rest, fs, band) ** 2)), cand
+        runs += 2
+        low = locate.bandpassed(meas.acc_mps2 - smooth, fs, below)
+        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand
 
-    for k in (0, -1, 1):
-        tried[k] = left_over(k)
+    first = [(left_over(t, x, 0), t, x) for t, x in candidates]
+    first = [f for f in first if f[0] is not None]
+    if not first:
+        return candidates[0][0], runs
+    here, train, x_rssi = min(first, key=lambda f: f[0][0])
+    tried = {0: here}
+    for k in (-1, 1):
+        tried[k] = left_over(train, x_rssi, k)
     for direction in (-1, 1):
         k = direction
         while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and \
                 min((v[0], j) for j, v in tried.items() if v is not None)[1] == k:
             k += direction
-            tried[k] = left_over(k)
-    fits = [(v[0], j) for j, v in tried.items() if v is not None]
-    if not fits:
-        return train, np.inf, runs
-    left, k = min(fits)
-    return tried[k][1], left, runs
+            tried[k] = left_over(train, x_rssi, k)
+    k = min((v[0], j) for j, v in tried.items() if v is not None)[1]
+    return tried[k][1], runs
 
 
 def _stages_one(model, meas, train, span_m, base, run):
@@ -228,7 +235,7 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
                        background_runs=0 if smooth is None else 1, background_mps2=smooth)
     if not det.present or base is None or not refine:
         return est
-    est.refinement = locate.refine(meas, det.x_m, base, train, model, run=run, smooth=smooth)
+    est.refinement = locate.refine_from_peaks(meas, det, base, train, model, run=run, smooth=smooth)
     est.size = size.estimate(model, est.refinement.band_scales, est.refinement.band_sigmas, est.refinement.kind,
                              train.strike_speed_mps(est.refinement.x_m) * 3.6)
     return est

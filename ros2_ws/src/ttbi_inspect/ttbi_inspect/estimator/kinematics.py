@@ -325,9 +325,9 @@ def speed_grid(v_mps: float, half_width: float, step: float) -> np.ndarray:
     return v_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, step))
 
 
-def constant_speed_pairs(v_mps: float, half_width: float, step: float) -> np.ndarray:
-    """(v, 0) pairs over speed_grid."""
-    return np.array([(v, 0.0) for v in speed_grid(v_mps, half_width, step)])
+def constant_speed_pairs(v_mps: float, half_width: float, step: float, acceleration_mps2: float = 0.0) -> np.ndarray:
+    """(v, a) pairs over speed_grid, a held (default 0: constant speed)."""
+    return np.array([(v, float(acceleration_mps2)) for v in speed_grid(v_mps, half_width, step)])
 
 
 def ridge_pairs(v_mps: float, a_centre: float, t_mid_s: float, accelerations, half_width: float,
@@ -428,7 +428,8 @@ def mid_pass_time_s(span_m: float, x0_m: float, axle_offsets_m, speed_mps: float
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
                         run=twin_runs.run_accel, accelerations: bool = True,
                         keep: tuple | None = None, half_width: float | None = None,
-                        x0_window_m: tuple | None = None) -> TrainKinematics:
+                        x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
+                        min_score: float = MIN_SCORE) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
@@ -439,7 +440,9 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     ``half_width``: the searches' relative half-width about the prior's speed (default
     COARSE_HALF_WIDTH, then FINE_HALF_WIDTH; 0: the prior's speed at mid-pass is kept and only the
     start and the speed change are fitted); ``x0_window_m``: the leading axle's start at t = 0 held
-    within it (m; default anywhere the record holds the whole pass). ScenarioError when no pass is
+    within it (m; default anywhere the record holds the whole pass); ``held_acceleration_mps2``:
+    the speed change held at this value (m/s^2), not fitted; ``min_score``: the least score of a
+    recognised pass (a refit of a pass already recognised: 0). ScenarioError when no pass is
     recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
@@ -453,22 +456,24 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     else:
         train_length = -float(geometry.axle_offsets_m[-1])
         v, half = envelope_speed_mps(meas, span_m, train_length), ENVELOPE_HALF_WIDTH
-    a = prior.acceleration_mps2 if prior is not None and accelerations else 0.0
+    if held_acceleration_mps2 is not None:
+        accelerations = False
+    a = prior.acceleration_mps2 if prior is not None and accelerations else float(held_acceleration_mps2 or 0.0)
     x0, runs = x_guess, 0
-    a_max = max(abs(x) for x in ACCELERATIONS_MPS2) if accelerations else 0.0
+    a_max = max(abs(x) for x in ACCELERATIONS_MPS2) if accelerations else abs(a)
     if half > 0.0:
         x_ref = x_guess - REFERENCE_LEAD_M
         x_end = x_guess + 1.1 * v * (1.0 + half) * duration + REFERENCE_LEAD_M
         coarse = _prepare(meas, base, v, half, x_ref, x_guess, x_end + a_max * duration ** 2, sleeper_m, run, keep,
                           x0_window_m)
-        pairs = constant_speed_pairs(v, half, COARSE_STEP)
+        pairs = constant_speed_pairs(v, half, COARSE_STEP, a)
         if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
             # a long record: a train's speed may change by more than the search's step over it
             pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
                               for u in speed_grid(v, half, COARSE_ACCELERATION_SPEED_STEP)])
         _, v, a, x0, peaks, bands = _search(meas, coarse, pairs)
         runs += 1
-        _check_recognised(v, peaks, bands, meas, duration)
+        _check_recognised(v, peaks, bands, meas, duration, min_score)
     # refine: the twin at the fitted speed, a finer search around it (with half_width 0: the speed kept)
     x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
     x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
@@ -481,7 +486,7 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
         ridge = ridge_pairs(v, a, t_mid, _steps(ACCELERATIONS_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
                             min(fine_half, RIDGE_HALF_WIDTH), RIDGE_STEP)
         _, v_r, a_r, _, peaks, bands = _search(meas, fine, ridge)
-        score_a = _check_recognised(v_r, peaks, bands, meas, duration)
+        score_a = _check_recognised(v_r, peaks, bands, meas, duration, min_score)
         _, _, _, _, peaks_0, _ = _search(meas, fine, ridge[np.abs(ridge[:, 1]) < 1e-9])
         gain = score_a - _match_score(peaks_0, meas, bands)
         accelerations = gain >= ACCELERATION_MIN_GAIN
@@ -496,10 +501,10 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
         sigma_v = _half_width(grid[row * corr_f.shape[1]:(row + 1) * corr_f.shape[1], 0], corr_f[row])
         sigma_a = _half_width(a_fine, corr_f.max(axis=1))
     else:
-        pairs = constant_speed_pairs(v, fine_half, FINE_STEP)
+        pairs = constant_speed_pairs(v, fine_half, FINE_STEP, a)
         corr_f, v, a, x0, peaks, bands = _search(meas, fine, pairs)
         sigma_v, sigma_a = _half_width(pairs[:, 0], corr_f), None
-    score = _check_recognised(v, peaks, bands, meas, duration)
+    score = _check_recognised(v, peaks, bands, meas, duration, min_score)
     note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
     return TrainKinematics(float(v), float(x0), geometry.axle_offsets_m, float(a), True, sigma_v,
                            float(sigma_v * duration + sleeper_m / 40.0), sigma_a, float(score), runs, note,
@@ -512,17 +517,17 @@ def _steps(bounds: tuple, step: float) -> np.ndarray:
     return bounds[0] + step * np.arange(int(round((bounds[1] - bounds[0]) / step)) + 1)
 
 
-def _check_recognised(v, peaks, bands, meas: Measurement, duration_s: float) -> float:
+def _check_recognised(v, peaks, bands, meas: Measurement, duration_s: float, min_score: float = MIN_SCORE) -> float:
     """The fit's score (_match_score); ScenarioError where no start held the whole pass or the score
-    is below MIN_SCORE."""
+    is below ``min_score``."""
     if v is None:
         raise ScenarioError("bag", f"a record of {duration_s:.3f} s",
                             "a record long enough to hold the train's whole pass over the span at the speeds tried")
     score = _match_score(peaks, meas, bands)
-    if score < MIN_SCORE:
+    if score < min_score:
         raise ScenarioError("bag", f"deck accelerations (best fit score {score:.2f})",
                             f"a pass of the scenario's train on its bridge that the twin recognises (score at "
-                            f"least {MIN_SCORE}): the record holds no pass, or another train or bridge")
+                            f"least {min_score}): the record holds no pass, or another train or bridge")
     return score
 
 

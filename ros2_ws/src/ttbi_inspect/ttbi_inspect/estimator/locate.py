@@ -37,7 +37,7 @@ from scipy import signal
 
 from ..model.finder_model import FinderModel
 from . import twin_runs
-from .detect import bandpassed
+from .detect import bandpassed, start_positions
 from .kinematics import TrainKinematics
 from .measurement import Measurement
 
@@ -195,6 +195,26 @@ def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model
     rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
                         [{"position_m": fitted.x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
     return fitted.scale * (_on_times(rec, meas.t_s) - smooth)
+
+
+MAX_STARTS = 3
+"""The second stage starts from at most this many of the first stage's comb peaks
+(detect.start_positions) and keeps the fit that leaves the least residual (refine_from_peaks)."""
+
+
+def refine_from_peaks(meas: Measurement, det, base: dict, train: TrainKinematics, model: FinderModel,
+                      run=twin_runs.run_accel, smooth: np.ndarray | None = None) -> Refinement:
+    """:func:`refine` from each of the first stage's start positions (detect.start_positions, more
+    than SEARCH_HALF_WIDTH_M apart: each fit covers its own stretch) and the one whose fit leaves
+    the least residual; its twin_runs count them all. With one start this is :func:`refine` from
+    the comb's peak."""
+    if smooth is None:
+        smooth = smooth_response(meas, base, train, run)
+    fits = [refine(meas, x, base, train, model, run=run, smooth=smooth)
+            for x in start_positions(det, SEARCH_HALF_WIDTH_M, MAX_STARTS)]
+    best = min(fits, key=lambda f: float(np.min(f.residual)))
+    best.twin_runs = sum(f.twin_runs for f in fits)
+    return best
 
 
 def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, model: FinderModel,
