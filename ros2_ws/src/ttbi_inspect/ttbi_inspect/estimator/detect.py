@@ -35,7 +35,7 @@ import numpy as np
 from scipy import signal
 
 from ..model.finder_model import FinderModel
-from .kinematics import ACCELERATIONS_MPS2, TrainKinematics
+from .kinematics import ACCELERATIONS_MPS2, TrainKinematics, mid_pass_time_s
 
 
 @dataclass
@@ -105,6 +105,10 @@ def peak_half_width_m(x_m: np.ndarray, z: np.ndarray, floor_m: float) -> float:
     return float(max(0.5 * (x_m[hi] - x_m[lo]), floor_m))
 
 
+STRIKES_COARSE_GRID = 5
+"""The strikes' coarse searches take every this many of the model's candidate positions (0.1 m:
+a comb's peak is as wide as its window after the strikes, ring_s x v, 0.5 m at 60 km/h), the fine
+ones all."""
 STRIKES_ACCELERATION_STEP_MPS2 = 0.1
 STRIKES_TIME_RESOLUTION_S = 0.002
 """The strikes tell the train's speed change where a change of STRIKES_ACCELERATION_STEP_MPS2
@@ -119,8 +123,10 @@ def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, trai
                        step: float = 0.0002) -> tuple[float, float, bool]:
     """The train's speed at t = 0 (m/s) and its speed change (m/s^2) that line up an RSSI's strikes
     best: the comb's peak over the span (and a little beyond it, so that the start's error is
-    absorbed). Only the defect's place relative to the train enters the strike times, so they come
-    out of the long axle spacings (17 m between a car's bogies) without the start.
+    absorbed), the train at each speed tried where the first fit had it at mid-pass
+    (kinematics.mid_pass_time_s; from its start, a first fit 48 % fast put the RSSI 12 m off the
+    span). Only the defect's place relative to the train enters the strike times, so they come out
+    of the long axle spacings (17 m between a car's bogies) without the start.
 
     Speeds train.speed_mps (1 +- half_width) in steps of 10 ``step``, with the train's speed change
     and with none (a first fit's speed change can be wrong by as much as the range it searched:
@@ -135,16 +141,20 @@ def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, trai
     (v, a, whether the strikes told a)."""
     bp = bandpassed(acc_mps2, fs_hz, model.band_hz)
     bp = bp / robust_sigma(bp)
-    x = np.arange(-2.0, span_m + 2.0 + 1e-9, model.grid_step_m)
+    fine_x = np.arange(-2.0, span_m + 2.0 + 1e-9, model.grid_step_m)
+    coarse_x = fine_x[::STRIKES_COARSE_GRID]
     t0 = float(t_s[0])
+    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, float(t_s[-1] - t0))
+    x_mid = train.x0_m + train.speed_mps * t_mid + 0.5 * train.acceleration_mps2 * t_mid ** 2
 
-    def comb(v, a):
-        moved = TrainKinematics(float(v), train.x0_m, train.axle_offsets_m, float(a))
+    def comb(v, a, x=fine_x):
+        # the train where the first fit had it at mid-pass, which its fit is surest of
+        moved = TrainKinematics(float(v), x_mid - v * t_mid - 0.5 * a * t_mid ** 2, train.axle_offsets_m, float(a))
         c = coherent_comb(bp, t0, fs_hz, moved.axle_times_s(x), model.ring_s)
         i = int(np.argmax(c))
         return float(c[i]), moved, float(x[i])
 
-    coarse = [(comb(v, a)[0], float(v), float(a)) for a in sorted({float(train.acceleration_mps2), 0.0})
+    coarse = [(comb(v, a, coarse_x)[0], float(v), float(a)) for a in sorted({float(train.acceleration_mps2), 0.0})
               for v in train.speed_mps * (1.0 + np.arange(-half_width, half_width + 1e-12, 10 * step))]
     _, v_best, a = max(coarse)
     fine = [(comb(v, a)[0], float(v), a) for v in v_best * (1.0 + np.arange(-10 * step, 10 * step + 1e-12, step))]
@@ -152,16 +162,20 @@ def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, trai
     duration_s = -float(train.axle_offsets_m[-1]) / best[1]
     told = STRIKES_ACCELERATION_STEP_MPS2 * duration_s ** 2 / (8.0 * best[1]) >= STRIKES_TIME_RESOLUTION_S
     if told:
-        for a_step, a_range, v_step in ((STRIKES_ACCELERATION_STEP_MPS2, 1.0, 10 * step),
-                                        (0.1 * STRIKES_ACCELERATION_STEP_MPS2, STRIKES_ACCELERATION_STEP_MPS2, step)):
-            _, v0, a0 = best
+        # speed changes over the whole range on the coarse positions, then about the best on all
+        centre = best
+        for a_step, a_range, v_step, x in ((STRIKES_ACCELERATION_STEP_MPS2, 1.0, 10 * step, coarse_x),
+                                           (0.1 * STRIKES_ACCELERATION_STEP_MPS2, STRIKES_ACCELERATION_STEP_MPS2, step,
+                                            fine_x)):
+            _, v0, a0 = centre
             _, moved, x_peak = comb(v0, a0)
             t_strikes = float(np.nanmean(moved.axle_times_s([x_peak])[0])) - t0
             v_mid = v0 + a0 * t_strikes
             steps = a0 + a_step * np.arange(-round(a_range / a_step), round(a_range / a_step) + 1)
-            for a in np.clip(steps, *ACCELERATIONS_MPS2):
-                for v in v_mid * (1.0 + np.arange(-10 * v_step, 10 * v_step + 1e-12, v_step)):
-                    best = max(best, (comb(v - a * t_strikes, a)[0], float(v - a * t_strikes), float(a)))
+            centre = max((comb(v - a * t_strikes, a, x)[0], float(v - a * t_strikes), float(a))
+                         for a in np.clip(steps, *ACCELERATIONS_MPS2)
+                         for v in v_mid * (1.0 + np.arange(-10 * v_step, 10 * v_step + 1e-12, v_step)))
+        best = max(best, centre)
     # only strikes that line up clearly better than at the train's own kinematics tell them
     dof = max(1, int(round(model.ring_s * fs_hz))) * bp.shape[1]
     if best[0] - comb(train.speed_mps, train.acceleration_mps2)[0] < \

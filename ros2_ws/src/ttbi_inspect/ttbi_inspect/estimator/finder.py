@@ -78,10 +78,10 @@ def calibrated(train: TrainKinematics, model: FinderModel) -> TrainKinematics:
 
 
 STRIKES_HALF_WIDTH = 0.05
-STRIKES_HALF_WIDTH_NO_PRIOR = 0.4
-"""The strikes' speed is sought within +-5 % of the first fit's, or +-40 % where no speed was told:
-the first fit then starts from the deck's ringing time, which a strong RSSI's strikes shorten by up
-to a third (measured: 1.2 mm RSSIs, 0.96-1.57 times the train's speed)."""
+STRIKES_HALF_WIDTH_NO_PRIOR = 0.5
+"""The strikes' speed is sought within +-5 % of the first fit's, or +-50 % where no speed was told:
+the first fit then starts from the deck's ringing time, which a strong RSSI's strikes shorten
+(measured: 0.96-1.71 times the train's speed)."""
 CLEANED_HALF_WIDTH = 0.01
 """The last kinematics fit of a pass with a strong RSSI searches the speed +-1 % about the strikes'."""
 
@@ -102,8 +102,10 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     1. the strikes line up only at the train's speed and speed change: those
        (detect.strikes_kinematics), the start moved so that the train is where the first fit had
        it at mid-pass, and the start fitted again without the strikes (strike_masks), within half
-       a sleeper spacing; where the strikes tell the speed change (a long train), it is held in
-       this fit and the next ones;
+       a sleeper spacing; the strikes' speed change is held in this fit and the next ones (where
+       the strikes do not tell it, a short train's: the first fit's or none, whichever lines them
+       up better; the refits, left to seek it, took -1.0 to +0.6 m/s^2 for one-car trains at
+       constant speed, pulled by what is left of the RSSI's response);
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
     3. the kinematics fitted again on that record without the strikes, the start anywhere the
@@ -116,7 +118,7 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     excess = meas.acc_mps2 - smooth
     v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
                                            half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
-    refit = {"held_acceleration_mps2": a if told else None, "min_score": 0.0}
+    refit = {"held_acceleration_mps2": a, "min_score": 0.0}
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
     x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
     half = 0.5 * sleeper_spacing_m(base)
