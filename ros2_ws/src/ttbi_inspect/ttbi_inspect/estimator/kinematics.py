@@ -268,10 +268,10 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
     whole pass (``whole_pass(v, a) -> (x0_min, x0_max)``, m). ``dropped``: per band (high, low), 1
     on the samples left out of the fit (their measurement set to zero) or None; each lag's
     correlation is then normalised by the warped reference's energy on the samples kept at that
-    lag (else a lag that puts the reference's strong part on the left-out samples is favoured:
-    measured, a speed 0.6 % off on a one-car pass whose strikes were left out). Returns (that sum per pair; of the
-    best pair: the speed v0 at t = 0, a, x0 (m) and the correlations of the low and the high band
-    there; _start_at_lag).""" 
+    lag (normalised by its whole energy, a lag that puts the reference's strong part on the
+    left-out samples would be favoured; on the passes measured the two chose the same fits).
+    Returns (that sum per pair; of the best pair: the speed v0 at t = 0, a, x0 (m) and the
+    correlations of the low and the high band there; _start_at_lag)."""
     t_ref, r_high, r_low = ref
     dropped = dropped or (None, None)
     tt = t_s - t_s[0]
