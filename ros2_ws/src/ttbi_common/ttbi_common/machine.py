@@ -21,3 +21,8 @@ def cpu_model(default: str = "unknown CPU") -> str:
 def describe_machine() -> str:
     """The host, its CPUs and Python, for a report's run line: "node (N CPUs, model, Python x.y.z)"."""
     return f"{platform.node()} ({os.cpu_count()} CPUs, {cpu_model()}, Python {platform.python_version()})"
+
+
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages, "a / b / c", for a report's run line."""
+    return " / ".join(f"{x:.2f}" for x in os.getloadavg())

@@ -30,7 +30,6 @@ import csv
 import datetime as _dt
 import io
 import json
-import os
 import re
 import sys
 import time
@@ -38,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.machine import describe_machine
+from ttbi_common.machine import describe_machine, load_average
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 from ttbi_common.scenario import ScenarioError, load_scenario_file
 from ttbi_vehicle.hslm import HSLM_NAMES
@@ -104,10 +103,6 @@ def _check_args(args) -> tuple:
     if args.workers is not None and args.workers < 1:
         raise ScenarioError("--workers", args.workers, "must be >= 1")
     return parse_trains(args.trains), v_start, v_max
-
-
-def _load() -> str:
-    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def _json_default(obj):
@@ -226,7 +221,7 @@ def format_verdict(info: dict, gov: dict) -> str:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    t0, wall0, load_before = _dt.datetime.now(), time.monotonic(), _load()
+    t0, wall0, load_before = _dt.datetime.now(), time.monotonic(), load_average()
     try:
         plan = prepare(args)
     except ScenarioError as exc:
@@ -254,7 +249,7 @@ def main(argv=None) -> int:
         gov = governing(curves, info["limit_mps2"])
         info["run"] = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": describe_machine(), "wall_time_s": outcome.wall_time_s,
                        "ran": outcome.done + outcome.failed, "skipped": outcome.skipped, "workers": outcome.workers,
-                       "load_before": load_before, "load_after": _load()}
+                       "load_before": load_before, "load_after": load_average()}
         figures = _figures(out, curves, env, gov, info, plan["scenario"])
         from .hslm_report import write_report
         write_report(out, info, curves, gov, figures)

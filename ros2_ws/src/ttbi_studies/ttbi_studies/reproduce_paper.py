@@ -32,14 +32,13 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from ttbi_common.machine import describe_machine
+from ttbi_common.machine import describe_machine, load_average
 from ttbi_common.scenario import ScenarioError
 
 from . import paper_studies as ps
@@ -174,10 +173,6 @@ def make_figures(out: Path, res: dict, data: dict, families) -> dict:
     return files
 
 
-def _load() -> str:
-    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
-
-
 def _json_default(obj):
     if isinstance(obj, (np.floating, np.integer)):
         return obj.item()
@@ -229,7 +224,7 @@ def _report_only(sweeps: dict):
 def main(argv=None) -> int:
     args = _parse(argv)
     out = Path(args.output)
-    t0, wall0, load_before = _dt.datetime.now(), time.monotonic(), _load()
+    t0, wall0, load_before = _dt.datetime.now(), time.monotonic(), load_average()
     families = available_families()
     try:
         sweeps = build_sweeps(out, args.quick, families, args.paper_grid)
@@ -251,7 +246,7 @@ def main(argv=None) -> int:
         files["calibration"] = res["calibration"]["figure"]
     run_info = {"date": t0.strftime("%Y-%m-%d %H:%M"), "machine": describe_machine(), "wall_time_s": outcome.wall_time_s,
                 "ran": outcome.done + outcome.failed, "skipped": outcome.skipped, "workers": outcome.workers,
-                "load_before": load_before, "load_after": _load(), "total_s": time.monotonic() - wall0}
+                "load_before": load_before, "load_after": load_average(), "total_s": time.monotonic() - wall0}
     res["run"], res["figures"] = run_info, files
     from .paper_report import write_report
     write_report(out, res, args.quick, sweeps, files, run_info)

@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from ttbi_common.machine import cpu_model
+from ttbi_common.machine import cpu_model, load_average
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 
 from .execute import SchedulerUnreachable, SweepRunner, dask_client
@@ -63,10 +63,6 @@ def run_facts(outcome, started: _dt.datetime, load_before: str) -> str:
             f"{outcome.done + outcome.failed} case(s) run, {outcome.skipped} finished earlier, {outcome.failed} failed; "
             f"{outcome.wall_time_s:.1f} s for the cases on {outcome.workers} worker(s); load average {load_before} "
             f"before, {load_average()} after.")
-
-
-def load_average() -> str:
-    return " / ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def peak_deck(summary: dict) -> tuple:

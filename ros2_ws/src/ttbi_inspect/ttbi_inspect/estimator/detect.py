@@ -92,6 +92,18 @@ def coherent_comb(bp: np.ndarray, t0_s: float, fs_hz: float, strike_t_s: np.ndar
     return np.sum(count[..., None] * mean ** 2, axis=(1, 2))
 
 
+def comb_dof(model: FinderModel, fs_hz: float, stations: int) -> int:
+    """Degrees of freedom of C for noise alone: the window's samples times the stations."""
+    return max(1, int(round(model.ring_s * fs_hz))) * stations
+
+
+def comb_peak_sigma(excess: float, dof: int) -> float:
+    """The standard deviation of C at a peak ``excess`` above its noise-alone mean: C is then a
+    non-central chi-square of ``dof`` degrees of freedom and non-centrality lambda = excess, of
+    variance 2 dof + 4 lambda (a strong RSSI's comb is sure of its peak, a weak one's is not)."""
+    return float(np.sqrt(2.0 * dof + 4.0 * max(excess, 0.0)))
+
+
 def peak_half_width_m(x_m: np.ndarray, z: np.ndarray, floor_m: float) -> float:
     """Half-width (m) of the peak of z(x) at half its height over the median: the first stage's
     position uncertainty (at least ``floor_m``, the grid step)."""
@@ -177,9 +189,8 @@ def strikes_kinematics(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, trai
                          for v in v_mid * (1.0 + np.arange(-10 * v_step, 10 * v_step + 1e-12, v_step)))
         best = max(best, centre)
     # only strikes that line up clearly better than at the train's own kinematics tell them
-    dof = max(1, int(round(model.ring_s * fs_hz))) * bp.shape[1]
-    if best[0] - comb(train.speed_mps, train.acceleration_mps2)[0] < \
-            START_SIGMAS * np.sqrt(2.0 * dof + 4.0 * max(best[0] - dof, 0.0)):
+    dof = comb_dof(model, fs_hz, bp.shape[1])
+    if best[0] - comb(train.speed_mps, train.acceleration_mps2)[0] < START_SIGMAS * comb_peak_sigma(best[0] - dof, dof):
         return float(train.speed_mps), float(train.acceleration_mps2), False
     return best[1], best[2], told
 
@@ -193,7 +204,7 @@ def detect(t_s: np.ndarray, fs_hz: float, acc_mps2: np.ndarray, train: TrainKine
     bp = bp / robust_sigma(bp)
     x = np.arange(model.end_margin_m, span_m - model.end_margin_m + 1e-9, model.grid_step_m)
     c = coherent_comb(bp, float(t_s[0]), fs_hz, train.axle_times_s(x), model.ring_s)
-    dof = max(1, int(round(model.ring_s * fs_hz))) * bp.shape[1]
+    dof = comb_dof(model, fs_hz, bp.shape[1])
     # Score: the peak over the median of C along the span (what every x shares: sleeper passing,
     # the smooth-rail response) in standard deviations sqrt(2 dof) of the noise-only chi-square.
     z = (c - np.median(c)) / np.sqrt(2.0 * dof)
@@ -211,14 +222,14 @@ def start_positions(det: Detection, separation_m: float, most: int) -> list:
     """Where the second stage starts (m): the comb's highest peak, and its other local peaks as high
     as it within START_SIGMAS of its spread, each farther than ``separation_m`` from those before
     (at most ``most``, highest first). The spread of the comb at a peak of height z (noise-only
-    sigmas, ``dof`` degrees of freedom): a non-central chi-square of non-centrality
-    lambda = z sqrt(2 dof) has variance 2 dof + 4 lambda, so z's standard deviation is
-    sqrt(1 + 2 z sqrt(2 / dof)): a strong RSSI's comb is sure of its peak, a weak or short one's can
-    be flat over a metre (measured: a 0.62 mm x 40 mm bulge at 9.20 m under three cars at 157 km/h,
+    sigmas sqrt(2 dof) above the median, ``dof`` degrees of freedom): comb_peak_sigma of the excess
+    z sqrt(2 dof), in those sigmas sqrt(1 + 2 z sqrt(2 / dof)): a weak or short RSSI's comb can be
+    flat over a metre (measured: a 0.62 mm x 40 mm bulge at 9.20 m under three cars at 157 km/h,
     z = 14.3 at 9.88 m and 10.9 at the bulge)."""
     z, x = det.comb, det.x_grid_m
     top = float(z.max())
-    floor = top - START_SIGMAS * np.sqrt(1.0 + 2.0 * max(top, 0.0) * np.sqrt(2.0 / max(det.dof, 1)))
+    unit = np.sqrt(2.0 * max(det.dof, 1))
+    floor = top - START_SIGMAS * comb_peak_sigma(top * unit, max(det.dof, 1)) / unit
     peaks = [i for i in range(1, z.size - 1) if z[i] >= z[i - 1] and z[i] >= z[i + 1] and z[i] >= floor]
     out = []
     for i in sorted(peaks, key=lambda j: -z[j]):

@@ -130,11 +130,10 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     fitted = locate.refine_from_peaks(meas, det, base, struck, model, run=run, smooth=smooth)
     rssi = locate.fitted_response(meas, base, struck, model, fitted, smooth, run)
     cleaned = Measurement(meas.t_s, meas.acc_mps2 - rssi, meas.stations)
-    final = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
-                                half_width=CLEANED_HALF_WIDTH, **refit)
     # the cleaned record's fit with its speed and with the strikes': the one the full model explains best
-    at_strikes = estimate_kinematics(cleaned, base, struck, run, keep=strike_masks(struck, fitted.x_m, meas.t_s),
-                                     half_width=0.0, **refit)
+    keep = strike_masks(struck, fitted.x_m, meas.t_s)
+    final = estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=CLEANED_HALF_WIDTH, **refit)
+    at_strikes = estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=0.0, **refit)
     same = abs(at_strikes.speed_mps / final.speed_mps - 1.0) < SAME_SPEED and abs(at_strikes.x0_m - final.x0_m) < \
         SAME_START_M and abs(at_strikes.acceleration_mps2 - final.acceleration_mps2) < 1e-9
     candidates = [(t, _moved_with(fitted.x_m, struck, t)) for t in ((final,) if same else (final, at_strikes))]
@@ -195,14 +194,16 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     tried = {0: here}
     for k in (-1, 1):
         tried[k] = left_over(train, x_rssi, k)
+
+    def best_shift() -> int:
+        return min((v[0], j) for j, v in tried.items() if v is not None)[1]
+
     for direction in (-1, 1):
         k = direction
-        while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and \
-                min((v[0], j) for j, v in tried.items() if v is not None)[1] == k:
+        while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and best_shift() == k:
             k += direction
             tried[k] = left_over(train, x_rssi, k)
-    k = min((v[0], j) for j, v in tried.items() if v is not None)[1]
-    return tried[k][1], runs
+    return tried[best_shift()][1], runs
 
 
 def _stages_one(model, meas, train, span_m, base, run):
