@@ -124,3 +124,62 @@ def test_the_strikes_tell_the_speed_when_the_first_fit_has_a_wrong_speed_change(
     print(f"strikes: {v * 3.6:.3f} km/h (true {THREE_CARS['speed_kmh']}), {a:+.2f} m/s2")
     assert told and abs(a) < 0.05
     assert v == pytest.approx(truth.speed_mps, rel=0.001)
+
+
+# Passes of a study draw that went astray with no speed told, kept here with the figures measured
+# before and after the mend.
+QUIET_FAST = {"id": "quiet-fast", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1, "speed_kmh": 168.8,
+              "start_m": -5.098, "profile": {"psd": "fra_class_6", "seed": 1590191991,
+                                             "wavelength_range_m": [3.0, 50.0]},
+              "stations": [2, 3, 4, 7], "noise_mps2": 0.0413, "noise_seed": 872488074, "rssi": None,
+              "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
+BRAKING_ONE_CAR = {"id": "braking-one-car", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                   "speed_kmh": 78.4, "start_m": -1.941, "profile": {"psd": "fra_class_5", "seed": 129583248,
+                                                                     "wavelength_range_m": [3.0, 50.0]},
+                   "stations": [1, 2, 3, 4, 6, 7], "noise_mps2": 0.0096, "noise_seed": 1733636823,
+                   "rssi": {"position_m": 11.933, "length_m": 0.118, "amplitude_m": 0.000395},
+                   "bridge_off": None, "acceleration_mps2": -0.5, "prior": "none"}
+SHORT_BULGE = {"id": "short-bulge", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1, "speed_kmh": 81.2,
+               "start_m": -5.579, "profile": {"psd": "fra_class_4", "seed": 188689853,
+                                              "wavelength_range_m": [3.0, 50.0]},
+               "stations": [1, 3, 4, 5, 7], "noise_mps2": 0.0192, "noise_seed": 200543694,
+               "rssi": {"position_m": 2.928, "length_m": 0.027, "amplitude_m": 0.000639},
+               "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
+
+
+def test_no_speed_told_the_ladder_finds_a_speed_the_ringing_time_misses():
+    """A defect-free one-car pass at 168.8 km/h, four stations, 0.041 m/s^2 noise: the deck's
+    ringing time gives 0.90 of the speed, and one reference warped +-14 % about it had fitted
+    7.5 % slow, the train 1.19 m off. The ladder's rungs (kinematics.ladder_speeds_mps) reach the
+    speed (measured: -0.07 %, +0.005 m)."""
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(QUIET_FAST["deck"], QUIET_FAST["cars"])
+    train = estimate_kinematics(cases.measure(QUIET_FAST, nominal), nominal, None)
+    print(f"speed {100 * (train.speed_mps * 3.6 / QUIET_FAST['speed_kmh'] - 1):+.3f} %, "
+          f"leading axle {train.x0_m - QUIET_FAST['start_m']:+.3f} m, score {train.score:.1f}")
+    assert train.speed_mps * 3.6 == pytest.approx(QUIET_FAST["speed_kmh"], rel=0.003)
+    assert abs(train.x0_m - QUIET_FAST["start_m"]) < 0.10
+
+
+@pytest.mark.parametrize("case, before", [(BRAKING_ONE_CAR, "-0.43 % at mid-pass, the train 0.28 m off"),
+                                          (SHORT_BULGE, "the train and the bulge 0.56 m off")])
+def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
+    """One-car passes over an RSSI that rings the deck strongly, no speed told, the first fit 44 %
+    and 25 % fast: the strikes' speed, then the start fitted anywhere (not about the first fit's)
+    and, where the strikes do not tell the speed change (a short train's), a fit of it at the
+    strikes' speed; each candidate's RSSI sought again from its strikes (before the mend:
+    {before}; measured after: within 0.05 % and 0.02 m, the RSSI within 0.005 m)."""
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(case["deck"], case["cars"])
+    model, _ = find_model(nominal)
+    result = cases.run_case(case, model, nominal=nominal)
+    assert result["error"] is None, result["error"]
+    errors, estimate = result["kinematics"], result["estimate"]
+    print(f"{case['id']}: speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
+          f"{errors['x0_error_m']:+.3f} m, RSSI at {estimate['position_m']:.3f} m (true {case['rssi']['position_m']} m)")
+    assert abs(errors["speed_error"]) < 0.003
+    assert abs(errors["x0_error_m"]) < 0.10
+    assert estimate["position_m"] == pytest.approx(case["rssi"]["position_m"], abs=0.05)

@@ -102,18 +102,24 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     1. the strikes line up only at the train's speed and speed change: those
        (detect.strikes_kinematics), the start moved so that the train is where the first fit had
        it at mid-pass, and the start fitted again without the strikes (strike_masks), within half
-       a sleeper spacing; the strikes' speed change is held in this fit and the next ones (where
+       a sleeper spacing (anywhere the record holds the whole pass where the strikes' speed is
+       more than CLEANED_HALF_WIDTH from the first fit's: that fit's start then tells nothing);
+       the strikes' speed change is held in this fit and the next ones (where
        the strikes do not tell it, a short train's: the first fit's or none, whichever lines them
        up better; the refits, left to seek it, took -1.0 to +0.6 m/s^2 for one-car trains at
        constant speed, pulled by what is left of the RSSI's response);
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
     3. the kinematics fitted again on that record without the strikes, the start anywhere the
-       record holds the whole pass, twice: the speed within CLEANED_HALF_WIDTH of the strikes',
-       and the strikes' speed kept (measured: at 175 km/h a one-car fit drifted 0.6 % from the
-       strikes' speed, which was right to 0.03 %; the next step chooses between the two);
-    4. of those two trains, and the better of them also whole sleeper spacings ahead or behind,
-       the one whose twin's pass with the RSSI explains the record best (_sleeper_with_the_rssi)."""
+       record holds the whole pass: the speed within CLEANED_HALF_WIDTH of the strikes', and the
+       strikes' speed kept (measured: at 175 km/h a one-car fit drifted 0.6 % from the strikes'
+       speed, which was right to 0.03 %; the next step chooses between the two); where the
+       strikes do not tell the speed change, a third fit keeps their speed when they come and
+       fits the change (a one-car train braking at 0.5 m/s^2 otherwise came out 0.5 % slow at
+       mid-pass);
+    4. of those trains, and the best of them also whole sleeper spacings ahead or behind, the one
+       whose twin's pass with the RSSI explains the record best (_sleeper_with_the_rssi; each
+       train's RSSI sought again from its strikes' times)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
     v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
@@ -122,9 +128,10 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
     x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
     half = 0.5 * sleeper_spacing_m(base)
+    window = (x0 - half, x0 + half) if abs(v / train.speed_mps - 1.0) <= CLEANED_HALF_WIDTH else None
     struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, a),
                                  run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
-                                 x0_window_m=(x0 - half, x0 + half), **refit)
+                                 x0_window_m=window, **refit)
     check_whole_pass(meas, struck, span_m)
     smooth, det = _stages_one(model, meas, struck, span_m, base, run)
     fitted = locate.refine_from_peaks(meas, det, base, struck, model, run=run, smooth=smooth)
@@ -134,16 +141,31 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     keep = strike_masks(struck, fitted.x_m, meas.t_s)
     final = estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=CLEANED_HALF_WIDTH, **refit)
     at_strikes = estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=0.0, **refit)
-    same = abs(at_strikes.speed_mps / final.speed_mps - 1.0) < SAME_SPEED and abs(at_strikes.x0_m - final.x0_m) < \
-        SAME_START_M and abs(at_strikes.acceleration_mps2 - final.acceleration_mps2) < 1e-9
-    candidates = [(t, _moved_with(fitted.x_m, struck, t)) for t in ((final,) if same else (final, at_strikes))]
+    fits = [final, at_strikes]
+    if not told:
+        # the strikes tell the speed when they come, not its change: that fitted on the cleaned record
+        strike_time = float(np.nanmean(struck.axle_times_s([fitted.x_m])[0]))
+        fits.append(estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=0.0, min_score=0.0,
+                                        speed_held_at_s=strike_time))
+    candidates = [(t, _moved_with(fitted.x_m, struck, t)) for t in _distinct(fits)]
     chosen, runs = _sleeper_with_the_rssi(meas, base, model, candidates, fitted.kind, run)
-    runs += at_strikes.twin_runs
+    runs += sum(t.twin_runs for t in fits[1:])
     final = dataclasses.replace(chosen, twin_runs=final.twin_runs, note=final.note)
     final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + runs
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
     return final
+
+
+def _distinct(trains: list) -> list:
+    """The trains without those the same as one before them (SAME_SPEED, SAME_START_M, the same
+    speed change)."""
+    out = []
+    for t in trains:
+        if not any(abs(t.speed_mps / u.speed_mps - 1.0) < SAME_SPEED and abs(t.x0_m - u.x0_m) < SAME_START_M
+                   and abs(t.acceleration_mps2 - u.acceleration_mps2) < 1e-9 for u in out):
+            out.append(t)
+    return out
 
 
 def _moved_with(x_m: float, before: TrainKinematics, after: TrainKinematics) -> float:
@@ -171,8 +193,9 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     below = (LOW_BAND_HZ[0], model.band_hz[0])
     runs = 0
 
-    def left_over(train: TrainKinematics, x_rssi_m: float, k: int):
-        """(energy left ((m/s^2)^2 over samples and stations), the train) k spacings along, or None."""
+    def left_over(train: TrainKinematics, x_rssi_m: float, k: int, half_width_m: float):
+        """(energy left ((m/s^2)^2 over samples and stations), the train, the RSSI's position (m))
+        k spacings along, the RSSI sought within half_width_m of x_rssi_m + k spacings, or None."""
         nonlocal runs
         cand = dataclasses.replace(train, x0_m=train.x0_m + k * spacing)
         try:
@@ -181,19 +204,22 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
             return None
         smooth = locate.smooth_response(meas, base, cand, run)
         fitted = locate.refine(meas, x_rssi_m + k * spacing, base, cand, model, run=run, smooth=smooth, kind=kind,
-                               half_width_m=0.5 * spacing)
+                               half_width_m=half_width_m)
         runs += 2
         low = locate.bandpassed(meas.acc_mps2 - smooth, fs, below)
-        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand
+        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand, fitted.x_m
 
-    first = [(left_over(t, x, 0), t, x) for t, x in candidates]
-    first = [f for f in first if f[0] is not None]
+    # each candidate's own RSSI first (its strikes' times, sought as widely as the second stage
+    # does), then its whole spacings
+    first = [left_over(t, x, 0, locate.SEARCH_HALF_WIDTH_M) for t, x in candidates]
+    first = [f for f in first if f is not None]
     if not first:
         return candidates[0][0], runs
-    here, train, x_rssi = min(first, key=lambda f: f[0][0])
+    here = min(first, key=lambda f: f[0])
+    _, train, x_rssi = here
     tried = {0: here}
     for k in (-1, 1):
-        tried[k] = left_over(train, x_rssi, k)
+        tried[k] = left_over(train, x_rssi, k, 0.5 * spacing)
 
     def best_shift() -> int:
         return min((v[0], j) for j, v in tried.items() if v is not None)[1]
@@ -202,7 +228,7 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
         k = direction
         while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and best_shift() == k:
             k += direction
-            tried[k] = left_over(train, x_rssi, k)
+            tried[k] = left_over(train, x_rssi, k, 0.5 * spacing)
     return tried[best_shift()][1], runs
 
 

@@ -21,10 +21,12 @@ step). This is model updating by output error on the train's kinematic parameter
 approach of the finder's second stage), the twin used as the matched filter; Lorenzen et al.
 (2022, Sensors 22, 8963) find axles from deck accelerations with a learned detector instead.
 
-Without a speed to start from, the search starts from the time the deck rings while the train
-crosses (envelope_speed_mps: the span and the train's length over that time) and spans +-14 %
-about it. The sleeper-passing line of the deck's spectrum is no surer: displaced a few per cent
-by the deck's transfer, at high noise on a heavy deck it is not among the strongest peaks.
+Without a speed to start from, the first search is a ladder of references (ladder_speeds_mps):
+rungs whose +-6 % searches abut, about the speed the time the deck rings while the train crosses
+gives (envelope_speed_mps: the span and the train's length over that time), from 0.85 to 1.6
+times it (an RSSI's strikes shorten the ringing), and the best fit of all rungs is kept. The
+sleeper-passing line of the deck's spectrum is no surer: the deck's modes, which do not move with
+the speed, are the strongest lines at every speed.
 
 Only starts with which the record holds the whole pass are considered (whole_pass_starts): a
 short train's forced response nearly repeats one bogie spacing later, and at a heavy deck and
@@ -40,7 +42,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import ndimage, signal
+from scipy import fft, ndimage, signal
 
 from ttbi_common.scenario import ScenarioError
 from ttbi_bridge.track_bridge_scenario import parse_track
@@ -63,8 +65,14 @@ MIN_SCORE = 6.0
 of the one-car pass's length and stations, the speed given or not)."""
 COARSE_HALF_WIDTH = 0.06
 """The first search spans the starting speed +-6 % (the speed given, 1-2 % off)."""
-ENVELOPE_HALF_WIDTH = 0.14
-"""... and +-14 % about the ringing envelope's speed (envelope_speed_mps)."""
+LADDER_HALF_WIDTH = 0.06
+LADDER_ENVELOPE_RANGE = (0.85, 1.6)
+"""With no speed given: rungs of references whose +-6 % searches abut, over the speeds whose
+ringing envelope (envelope_speed_mps) would be 0.85 to 1.6 times theirs. One reference warped
+over +-14 % chose speeds near its own (its sleeper bands, that wide, take in the deck's modes,
+which do not move with the speed); an RSSI's strikes raise the envelope's speed up to 1.56
+times the train's (60 twin passes: 0.90-1.08 of it on defect-free ones, 0.98-1.56 with an RSSI
+of 0.2-1.4 mm)."""
 ENVELOPE_BAND_HZ = (30.0, 450.0)
 ENVELOPE_SMOOTH_S = 0.05
 ENVELOPE_LEVEL = 0.2
@@ -270,6 +278,7 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
     correlation is then normalised by the warped reference's energy on the samples kept at that
     lag (normalised by its whole energy, a lag that puts the reference's strong part on the
     left-out samples would be favoured; on the passes measured the two chose the same fits).
+    The measurement's spectra are taken once (_Correlator), each pair's warped reference's once.
     Returns (that sum per pair; of the best pair: the speed v0 at t = 0, a, x0 (m) and the
     correlations of the low and the high band there; _start_at_lag)."""
     t_ref, r_high, r_low = ref
@@ -278,21 +287,13 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
     n = tt.size
     fs = 1.0 / float(np.median(np.diff(t_s)))
     tau = np.arange(-n + 1, n) / fs
-    norm_high, norm_low = np.sqrt(np.sum(m_high ** 2)), np.sqrt(np.sum(m_low ** 2))
+    bands = (_Correlator(m_high, r_high, dropped[0]), _Correlator(m_low, r_low, dropped[1]))
     corr = np.full(len(pairs), -np.inf)
     best = None
     for k, (v, a) in enumerate(pairs):
         s = (x_centre - x_ref + v * tt + 0.5 * a * tt * tt) / v_ref
-        c = {}
-        for band, m, r, norm, out in (("high", m_high, r_high, norm_high, dropped[0]),
-                                      ("low", m_low, r_low, norm_low, dropped[1])):
-            warped = np.column_stack([np.interp(s, t_ref, r[:, j], left=0.0, right=0.0) for j in range(r.shape[1])])
-            energy = np.full(2 * n - 1, np.sum(warped ** 2))
-            if out is not None:
-                energy = energy - signal.correlate(out, np.sum(warped ** 2, axis=1), mode="full", method="fft")
-            c[band] = sum(signal.correlate(m[:, j], warped[:, j], mode="full", method="fft")
-                          for j in range(m.shape[1])) / (norm * np.sqrt(np.maximum(energy, 0.0)) + 1e-30)
-        both = c["high"] + c["low"]
+        c_high, c_low = (band.normalised_correlation(s, t_ref) for band in bands)
+        both = c_high + c_low
         x0_min, x0_max = whole_pass(v, a)
         x0_lags = _start_at_lag(x_centre, v, a, tau)[0]
         both = np.where((x0_lags >= x0_min) & (x0_lags <= x0_max), both, -np.inf)
@@ -301,7 +302,7 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
             continue
         corr[k] = both[i]
         if best is None or corr[k] > best[0]:
-            best = (corr[k], v, a, i, both, c["low"][i], c["high"][i])
+            best = (corr[k], v, a, i, both, c_low[i], c_high[i])
     if best is None:
         return corr, None, None, None, 0.0, 0.0
     _, v, a, i, both = best[:5]
@@ -309,6 +310,38 @@ def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_p
     lag_s = tau[i] + ((_parabola(both[i - 1:i + 2]) / fs) if inside else 0.0)
     x0, v0 = _start_at_lag(x_centre, v, a, lag_s)
     return corr, v0, a, x0, best[5], best[6]
+
+
+class _Correlator:
+    """One band's measurement m (samples x stations) against warped references r: the
+    correlation sum_j sum_t m_j(t + lag) r_j(t) at every lag (-n+1 .. n-1, as
+    scipy.signal.correlate's "full"), over |m| |r| (|r| on the samples kept at each lag where some
+    are ``dropped``), by FFT with m's spectrum (and the dropped mask's) taken once."""
+
+    def __init__(self, m: np.ndarray, r: np.ndarray, dropped: np.ndarray | None):
+        self.n = m.shape[0]
+        self.size = fft.next_fast_len(2 * self.n - 1, real=True)
+        self.m_spectrum = fft.rfft(m, self.size, axis=0)
+        self.m_norm = float(np.sqrt(np.sum(m ** 2)))
+        self.r = r
+        self.dropped_spectrum = None if dropped is None else fft.rfft(dropped, self.size)
+
+    def _full(self, spectrum: np.ndarray) -> np.ndarray:
+        """The lags -n+1 .. n-1 of the circular correlation with this spectrum."""
+        c = fft.irfft(spectrum, self.size)
+        return np.concatenate([c[self.size - self.n + 1:], c[:self.n]])
+
+    def normalised_correlation(self, s: np.ndarray, t_ref: np.ndarray) -> np.ndarray:
+        """The correlation with the reference read at its times ``s`` (zero outside it)."""
+        warped = np.column_stack([np.interp(s, t_ref, self.r[:, j], left=0.0, right=0.0)
+                                  for j in range(self.r.shape[1])])
+        w_spectrum = fft.rfft(warped, self.size, axis=0)
+        c = self._full(np.sum(self.m_spectrum * np.conj(w_spectrum), axis=1))
+        energy = np.full(2 * self.n - 1, np.sum(warped ** 2))
+        if self.dropped_spectrum is not None:
+            energy = energy - self._full(self.dropped_spectrum * np.conj(fft.rfft(np.sum(warped ** 2, axis=1),
+                                                                                    self.size)))
+        return c / (self.m_norm * np.sqrt(np.maximum(energy, 0.0)) + 1e-30)
 
 
 def _start_at_lag(x_centre: float, v: float, a: float, lag_s):
@@ -425,11 +458,42 @@ def mid_pass_time_s(span_m: float, x0_m: float, axle_offsets_m, speed_mps: float
     return float(np.clip((0.5 * span_m - middle) / speed_mps, 0.0, duration_s))
 
 
+def ladder_speeds_mps(envelope_mps: float, least_mps: float) -> np.ndarray:
+    """The rungs' speeds (m/s) with no speed given: from envelope_mps / LADDER_ENVELOPE_RANGE[1] to
+    envelope_mps / LADDER_ENVELOPE_RANGE[0], in steps of (1 + LADDER_HALF_WIDTH) / (1 -
+    LADDER_HALF_WIDTH) so that their searches (+-LADDER_HALF_WIDTH) abut, but none whose search lies
+    wholly below ``least_mps`` (the slowest train whose whole pass the record holds)."""
+    ratio = (1.0 + LADDER_HALF_WIDTH) / (1.0 - LADDER_HALF_WIDTH)
+    lo, hi = envelope_mps / LADDER_ENVELOPE_RANGE[1], envelope_mps / LADDER_ENVELOPE_RANGE[0]
+    count = int(np.ceil(np.log(hi / lo) / np.log(ratio)))
+    rungs = lo * (1.0 + LADDER_HALF_WIDTH) * ratio ** np.arange(count)
+    kept = rungs[rungs * (1.0 + LADDER_HALF_WIDTH) >= least_mps]
+    return kept if kept.size else rungs[-1:]
+
+
+def _coarse_fit(v_mps, half_width, *, meas, base, x_guess, a, accelerations, a_max, sleeper_m, run, keep,
+                x0_window_m):
+    """The first search: one reference run at v_mps, the speeds within +-half_width of it (with a
+    long record the speed changes too, COARSE_ACCELERATION_*): (v, a, x0, peaks, bands) of its best
+    fit, v None where no start holds the whole pass."""
+    duration = float(meas.t_s[-1] - meas.t_s[0])
+    x_ref = x_guess - REFERENCE_LEAD_M
+    x_end = x_guess + 1.1 * v_mps * (1.0 + half_width) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
+    prepared = _prepare(meas, base, v_mps, half_width, x_ref, x_guess, x_end, sleeper_m, run, keep, x0_window_m)
+    pairs = constant_speed_pairs(v_mps, half_width, COARSE_STEP, a)
+    if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
+        # a long record: a train's speed may change by more than the search's step over it
+        pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
+                          for u in speed_grid(v_mps, half_width, COARSE_ACCELERATION_SPEED_STEP)])
+    _, v, a, x0, peaks, bands = _search(meas, prepared, pairs)
+    return v, a, x0, peaks, bands
+
+
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
                         run=twin_runs.run_accel, accelerations: bool = True,
                         keep: tuple | None = None, half_width: float | None = None,
                         x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
-                        min_score: float = MIN_SCORE) -> TrainKinematics:
+                        min_score: float = MIN_SCORE, speed_held_at_s: float | None = None) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
@@ -442,8 +506,10 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     start and the speed change are fitted); ``x0_window_m``: the leading axle's start at t = 0 held
     within it (m; default anywhere the record holds the whole pass); ``held_acceleration_mps2``:
     the speed change held at this value (m/s^2), not fitted; ``min_score``: the least score of a
-    recognised pass (a refit of a pass already recognised: 0). ScenarioError when no pass is
-    recognised."""
+    recognised pass (a refit of a pass already recognised: 0); ``speed_held_at_s``: with
+    half_width 0, the time (s from the record's start) at which the prior's speed is kept as the
+    speed change is fitted (default mid-pass; finder.py: when the RSSI's strikes come). ScenarioError
+    when no pass is recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
     sleeper_m = sleeper_spacing_m(base)
@@ -451,27 +517,26 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     geometry = scenario_kinematics(base)
     duration = float(meas.t_s[-1] - meas.t_s[0])
     x_guess = min(prior.x0_m if prior is not None else geometry.x0_m, 0.0)
-    if prior is not None:
-        v, half = prior.speed_mps, COARSE_HALF_WIDTH if half_width is None else half_width
-    else:
-        train_length = -float(geometry.axle_offsets_m[-1])
-        v, half = envelope_speed_mps(meas, span_m, train_length), ENVELOPE_HALF_WIDTH
     if held_acceleration_mps2 is not None:
         accelerations = False
     a = prior.acceleration_mps2 if prior is not None and accelerations else float(held_acceleration_mps2 or 0.0)
     x0, runs = x_guess, 0
     a_max = max(abs(x) for x in ACCELERATIONS_MPS2) if accelerations else abs(a)
-    if half > 0.0:
-        x_ref = x_guess - REFERENCE_LEAD_M
-        x_end = x_guess + 1.1 * v * (1.0 + half) * duration + REFERENCE_LEAD_M
-        coarse = _prepare(meas, base, v, half, x_ref, x_guess, x_end + a_max * duration ** 2, sleeper_m, run, keep,
-                          x0_window_m)
-        pairs = constant_speed_pairs(v, half, COARSE_STEP, a)
-        if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
-            # a long record: a train's speed may change by more than the search's step over it
-            pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
-                              for u in speed_grid(v, half, COARSE_ACCELERATION_SPEED_STEP)])
-        _, v, a, x0, peaks, bands = _search(meas, coarse, pairs)
+    coarse = dict(meas=meas, base=base, x_guess=x_guess, a=a, accelerations=accelerations, a_max=a_max,
+                  sleeper_m=sleeper_m, run=run, keep=keep, x0_window_m=x0_window_m)
+    v = prior.speed_mps if prior is not None else None
+    if prior is None:
+        # no speed to start from: the rungs of speeds about the ringing envelope's, the best fit of all
+        train_length = -float(geometry.axle_offsets_m[-1])
+        fits = [_coarse_fit(v_rung, LADDER_HALF_WIDTH, **coarse)
+                for v_rung in ladder_speeds_mps(envelope_speed_mps(meas, span_m, train_length),
+                                                (span_m + train_length) / duration)]
+        runs += len(fits)
+        found = [f for f in fits if f[0] is not None]
+        v, a, x0, peaks, bands = max(found, key=lambda f: _match_score(f[3], meas, f[4])) if found else fits[-1]
+        _check_recognised(v, peaks, bands, meas, duration, min_score)
+    elif half_width is None or half_width > 0.0:
+        v, a, x0, peaks, bands = _coarse_fit(v, COARSE_HALF_WIDTH if half_width is None else half_width, **coarse)
         runs += 1
         _check_recognised(v, peaks, bands, meas, duration, min_score)
     # refine: the twin at the fitted speed, a finer search around it (with half_width 0: the speed kept)
@@ -479,6 +544,8 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
     x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
     t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
+    if speed_held_at_s is not None and half_width == 0.0:
+        t_mid = float(speed_held_at_s)
     fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep, x0_window_m)
     runs += 1
     if accelerations:
