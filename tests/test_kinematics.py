@@ -168,8 +168,8 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     """One-car passes over an RSSI that rings the deck strongly, no speed told, the first fit 44 %
     and 25 % fast: the strikes' speed, then the start fitted anywhere (not about the first fit's)
     and, where the strikes do not tell the speed change (a short train's), a fit of it at the
-    strikes' speed; each candidate's RSSI sought again from its strikes (before the mend:
-    {before}; measured after: within 0.05 % and 0.02 m, the RSSI within 0.005 m)."""
+    strikes' speed; each candidate's RSSI sought again from its strikes (before the mend: as
+    ``before`` says; measured after: within 0.05 % and 0.02 m, the RSSI within 0.005 m)."""
     from ttbi_inspect.model.store import find_model
     from ttbi_inspect.offline import cases
 
@@ -178,7 +178,7 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     result = cases.run_case(case, model, nominal=nominal)
     assert result["error"] is None, result["error"]
     errors, estimate = result["kinematics"], result["estimate"]
-    print(f"{case['id']}: speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
+    print(f"{case['id']} (before the mend: {before}): speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
           f"{errors['x0_error_m']:+.3f} m, RSSI at {estimate['position_m']:.3f} m (true {case['rssi']['position_m']} m)")
     assert abs(errors["speed_error"]) < 0.003
     assert abs(errors["x0_error_m"]) < 0.10
