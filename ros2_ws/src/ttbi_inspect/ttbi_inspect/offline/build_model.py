@@ -11,7 +11,7 @@ them):
    length and depth relative to the template, one Dask task per kind and speed);
 2. the threshold (calibrate.threshold_from_scores) from TUNING_PASSES defect-free tuning passes
    (cases.draw_cases with the tuning seed, the speed told up to TUNING_PRIOR off, the kinematics
-   estimated as in use);
+   estimated as in use) and as many with the true bridge off its model (TUNING_BRIDGE_OFF_SEED);
 3. the calibration (calibrate.py) of the position and size uncertainties from as many tuning
    passes with an RSSI, and of the train's kinematics from all of them.
 
@@ -42,6 +42,12 @@ TUNING_PASSES = 40
 """Defect-free tuning passes for the threshold, and as many with an RSSI for the calibration."""
 TUNING_PRIOR = 0.02
 """The tuning passes' speed is told up to this relative error off (the finder estimates it)."""
+TUNING_BRIDGE_OFF_SEED = cases.TUNING_SEED + 1
+"""The threshold's defect-free tuning passes are as many again with the true bridge off its model
+(cases.random_bridge_off: E, density and damping drawn within cases.BRIDGE_OFF_BOUNDS), drawn from
+this seed: a real bridge is never exactly its model, and tuned on the exact bridge alone (40
+passes, scores up to 4.05, threshold 5.0) the calibrated deck's one-car model gave a false alarm
+on 1 of 50 held-out passes with the bridge off (score 5.07)."""
 BAND_ABOVE_MODE = 1.35
 """The first stage's band starts at least this factor above the bridge's second loaded frequency
 (the deck's forced response at its first modes is not an impact's ringing)."""
@@ -70,12 +76,37 @@ def band_above_modes(template: FinderModel, scenario: dict) -> tuple:
     return (low, template.band_hz[1]), sub
 
 
-def tuning_cases(scenario: dict, n_defect: int, n_free: int) -> list:
-    """The tuning passes of ``scenario``'s train and bridge (cases.draw_cases, tuning seed)."""
+def tuning_cases(scenario: dict, n_defect: int, n_free: int, bridge_off: bool = False) -> list:
+    """The tuning passes of ``scenario``'s train and bridge (cases.draw_cases, tuning seed);
+    ``bridge_off``: the true bridge off its model, each pass its own (TUNING_BRIDGE_OFF_SEED)."""
     cars = int((scenario.get("vehicle") or {}).get("number_of_cars", 1))
-    return cases.draw_cases(n_defect, n_free, cases.TUNING_SEED, deck=str(scenario.get("name", "scenario")),
-                            cars=cars, span_m=float(scenario["bridge"]["length_m"]), prior=TUNING_PRIOR,
-                            prefix="tune-")
+    return cases.draw_cases(n_defect, n_free, TUNING_BRIDGE_OFF_SEED if bridge_off else cases.TUNING_SEED,
+                            deck=str(scenario.get("name", "scenario")), cars=cars,
+                            span_m=float(scenario["bridge"]["length_m"]), prior=TUNING_PRIOR,
+                            bridge_off="random" if bridge_off else None,
+                            prefix="tune-off-" if bridge_off else "tune-")
+
+
+def threshold_passes(client, scenario: dict, model: FinderModel, passes: int, progress=None) -> tuple:
+    """The threshold's defect-free tuning passes, on the exact bridge and as many with it off
+    (TUNING_BRIDGE_OFF_SEED): (results of both, their scores, the refused, the provenance text)."""
+    exact = run_tuning(client, tuning_cases(scenario, 0, passes), model, scenario, refine=False, progress=progress)
+    off = run_tuning(client, tuning_cases(scenario, 0, passes, bridge_off=True), model, scenario, refine=False,
+                     progress=progress)
+
+    def scores_of(results):
+        return [r["estimate"]["score"] for r in results if r["estimate"]]
+
+    def summary(scores, results):
+        top = f"{min(scores):.2f}-{max(scores):.2f}" if scores else "none"
+        return f"scores {top}, {sum(1 for r in results if r['error'])} refused"
+
+    text = (f"{passes} defect-free tuning passes (tuning seed {cases.TUNING_SEED}, speed told up to "
+            f"{100 * TUNING_PRIOR:g} % off, kinematics estimated): {summary(scores_of(exact), exact)}; {passes} more "
+            f"with the true bridge off its model (seed {TUNING_BRIDGE_OFF_SEED}, cases.random_bridge_off): "
+            f"{summary(scores_of(off), off)}; threshold {calibrate.THRESHOLD_MARGIN} above the largest, rounded "
+            f"up to {calibrate.THRESHOLD_STEP}")
+    return exact + off, scores_of(exact) + scores_of(off), [r for r in exact + off if r["error"]], text
 
 
 def run_tuning(client, todo: list, model: FinderModel, nominal: dict, refine: bool = True, progress=None) -> list:
@@ -108,14 +139,12 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
     tables = response_table.make_tables(client, response_table.table_base_of(nominal), model)
     model = dataclasses.replace(model, tables=tables)
     t_table = time.perf_counter() - t0
-    say(f"response table made ({t_table:.0f} s); threshold from {passes} defect-free tuning passes ...")
-    free = run_tuning(client, tuning_cases(nominal, 0, passes), model, nominal, refine=False, progress=say)
-    scores = [r["estimate"]["score"] for r in free if r["estimate"]]
-    failed_free = [r for r in free if r["error"]]
-    if len(scores) < 0.8 * passes:
+    say(f"response table made ({t_table:.0f} s); threshold from {2 * passes} defect-free tuning passes ...")
+    free, scores, failed_free, threshold_text = threshold_passes(client, nominal, model, passes, progress=say)
+    if len(scores) < 0.8 * len(free):
         raise ScenarioError("scenario", describe_scenario(nominal),
                             f"a train and bridge the finder recognises on its own tuning passes ({len(failed_free)} of "
-                            f"{passes} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
+                            f"{len(free)} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
     threshold = calibrate.threshold_from_scores(scores)
     model = dataclasses.replace(model, threshold=threshold)
     say(f"threshold {threshold} (scores up to {max(scores):.2f}); calibration from {passes} tuning passes with an RSSI ...")
@@ -136,10 +165,7 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
         "tables": f"response_table.make_tables ({t_table:.0f} s): " + ", ".join(
             f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
             for kind, t in tables.items()),
-        "threshold": f"{passes} defect-free tuning passes (tuning seed {cases.TUNING_SEED}, speed told up to "
-                     f"{100 * TUNING_PRIOR:g} % off, kinematics estimated): scores {min(scores):.2f}-{max(scores):.2f}, "
-                     f"{len(failed_free)} refused; threshold {calibrate.THRESHOLD_MARGIN} above the largest, rounded up "
-                     f"to {calibrate.THRESHOLD_STEP}",
+        "threshold": threshold_text,
         "position_calibration": f"{n_refined} of {passes} tuning passes with an RSSI refined: k = {k}, f = {f:.4f} m "
                                 f"(the statistical interval alone held {_pct(stat_cover)})",
         "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined tuning passes: {floor}; true depth in its "
