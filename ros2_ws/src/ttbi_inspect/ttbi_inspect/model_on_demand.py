@@ -17,7 +17,7 @@ from .estimator import twin_runs
 from .model.finder_model import FinderModel, FinderModelMismatch, default_model, describe_scenario, load_model
 from .model.store import cache_dir, find_model, save_in_cache
 
-BUILD_HINT = ("or pass --build-model to build it now (offline/build_model.py on a local Dask cluster: about 4 "
+BUILD_HINT = ("or pass --build-model to build it now (offline/build_model.py on a local Dask cluster: about 6 "
               "minutes on two workers for the one-car train) and keep it in the cache, {cache}")
 
 

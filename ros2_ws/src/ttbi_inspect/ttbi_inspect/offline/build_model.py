@@ -18,8 +18,8 @@ them):
 The template defect, the bands and the priors are the template model's (default the bundled one),
 the first stage's band moved above the bridge's second loaded frequency where that is higher
 (band_above_modes). Without ``--output`` the model goes into the cache (model/store.py), where
-the finder looks for it. A model for the bundled calibrated deck with one car takes about 4 minutes
-on two workers; with three cars about 10 (README, "Measured figures").
+the finder looks for it. A model for the bundled calibrated deck with one car takes about 6 minutes
+on two workers; with three cars about 13 (README, "Measured figures").
 """
 
 from __future__ import annotations
