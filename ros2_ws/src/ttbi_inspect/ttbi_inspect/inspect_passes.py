@@ -289,7 +289,7 @@ def fuse_passes(passes: list, model: FinderModel, base: dict | None, refine: boo
         result.trend_note = (f"no trend: {len(done)} pass(es) at {distinct} distinct time(s); at least "
                              f"{MIN_TREND_PASSES} passes at 2 or more times")
     else:
-        at = [q for q in fused.at_fused if q.agrees]
+        at = fused.agreeing
         result.trend = trend.fused_trend(model, fused)
         result.trend_note = (f"the depth at the fused position of {len(at)} passes against their times "
                              "(estimator/trend.py)" + ("" if len(at) == len(fused.at_fused) else

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import os
 import sys
 from pathlib import Path
 
-from ttbi_common.machine import cpu_model, load_average
+from ttbi_common.machine import describe_machine, load_average
 from ttbi_common.output_lock import OutputLockedError, acquire_output_lock
 
 from .execute import SchedulerUnreachable, SweepRunner, dask_client
@@ -58,8 +57,7 @@ def done_summaries(runner: SweepRunner, sweep) -> dict:
 
 def run_facts(outcome, started: _dt.datetime, load_before: str) -> str:
     """One line for a report: when, where, how many cases, how long, the load."""
-    import platform
-    return (f"Run: {started.strftime('%Y-%m-%d %H:%M')} on {platform.node()} ({os.cpu_count()} CPUs, {cpu_model()}); "
+    return (f"Run: {started.strftime('%Y-%m-%d %H:%M')} on {describe_machine()}; "
             f"{outcome.done + outcome.failed} case(s) run, {outcome.skipped} finished earlier, {outcome.failed} failed; "
             f"{outcome.wall_time_s:.1f} s for the cases on {outcome.workers} worker(s); load average {load_before} "
             f"before, {load_average()} after.")

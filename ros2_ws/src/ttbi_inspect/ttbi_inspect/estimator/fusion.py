@@ -106,6 +106,12 @@ class FusedEstimate:
     at_fused: list = field(default_factory=list)   # PassAtFused per pass
 
     @property
+    def agreeing(self) -> list:
+        """The passes at the fused position whose second stage agrees with the others on the place
+        (AGREE_M): those the fused position, size and trend are of."""
+        return [p for p in self.at_fused if p.agrees]
+
+    @property
     def rssi_present(self) -> bool:
         return self.score > self.threshold
 

@@ -126,7 +126,7 @@ def fused_trend(model: FinderModel, fused) -> DepthTrend | None:
     each pass's sub-band scales and sigmas, speed and time), of those whose second stage agrees
     with the others on the place (fusion.AGREE_M); None without a fused second stage, with fewer
     than 3 such passes or all at one time."""
-    at = [p for p in fused.at_fused if p.agrees]
+    at = fused.agreeing
     if fused.kind is None or not at:
         return None
     return depth_trend(model, fused.kind, [p.refinement.band_scales for p in at], [p.refinement.band_sigmas for p in at],
