@@ -183,3 +183,35 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     assert abs(errors["speed_error"]) < 0.003
     assert abs(errors["x0_error_m"]) < 0.10
     assert estimate["position_m"] == pytest.approx(case["rssi"]["position_m"], abs=0.05)
+
+
+BRAKING_THREE_CARS = {"id": "braking-three-cars", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 3,
+                      "speed_kmh": 77.9, "start_m": -3.682, "profile": {"psd": "german_high_speed_low",
+                                                                        "seed": 55109139,
+                                                                        "wavelength_range_m": [3.0, 50.0]},
+                      "stations": [1, 2, 3, 4, 6], "noise_mps2": 0.0119, "noise_seed": 1595621823,
+                      "rssi": {"position_m": 2.589, "length_m": 0.047, "amplitude_m": 0.001338},
+                      "bridge_off": None, "acceleration_mps2": -0.5, "prior": "none"}
+
+
+def test_a_braking_train_placed_far_off_keeps_the_strikes_speed():
+    """Three cars braking at 0.5 m/s^2 from 77.9 km/h over a 1.3 mm x 47 mm bulge, no speed told:
+    the first fit had them 39 % fast and 28.8 m off. The strikes tell speed and braking; the fits
+    that keep that speed keep it where the reference's train starts, and from a start 28 m off
+    the speed so kept had come out 0.65 % low, the train 0.51 m and the bulge 0.85 m off
+    (kinematics.RECENTRE_M: measured after, 0.05 %, 0.02 m and 0.006 m)."""
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    case = BRAKING_THREE_CARS
+    nominal = cases.nominal_scenario(case["deck"], case["cars"])
+    model, _ = find_model(nominal)
+    result = cases.run_case(case, model, nominal=nominal)
+    assert result["error"] is None, result["error"]
+    errors, estimate = result["kinematics"], result["estimate"]
+    print(f"speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
+          f"{estimate['train']['acceleration_mps2']:+.2f} m/s2, bulge at {estimate['position_m']:.3f} m (true 2.589 m)")
+    assert abs(errors["speed_error"]) < 0.003
+    assert abs(errors["x0_error_m"]) < 0.10
+    assert estimate["train"]["acceleration_mps2"] == pytest.approx(-0.5, abs=0.05)
+    assert estimate["position_m"] == pytest.approx(2.589, abs=0.05)

@@ -39,6 +39,7 @@ record without a pass, the wrong train or bridge), and the estimate is refused.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -489,11 +490,36 @@ def _coarse_fit(v_mps, half_width, *, meas, base, x_guess, a, accelerations, a_m
     return v, a, x0, peaks, bands
 
 
+RECENTRE_M = 0.5
+"""A fit that keeps the prior's speed (half_width 0) with a speed change keeps it where the
+reference's train starts, the prior's start: where the start found is farther than this (m) from
+it, the fit is made once more from the start found (a train braking at 0.5 m/s^2 placed 28 m off
+by a first fit had its speed, so kept, 0.65 % off)."""
+
+
 def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
                         run=twin_runs.run_accel, accelerations: bool = True,
                         keep: tuple | None = None, half_width: float | None = None,
                         x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
                         min_score: float = MIN_SCORE, speed_held_at_s: float | None = None) -> TrainKinematics:
+    """:func:`fit_kinematics`, made once more from the start found where a fit that keeps the
+    prior's speed with a speed change found it far from the prior's (RECENTRE_M)."""
+    options = dict(run=run, accelerations=accelerations, keep=keep, half_width=half_width, x0_window_m=x0_window_m,
+                   held_acceleration_mps2=held_acceleration_mps2, min_score=min_score, speed_held_at_s=speed_held_at_s)
+    train = fit_kinematics(meas, base, prior, **options)
+    if half_width == 0.0 and prior is not None and train.acceleration_mps2 != 0.0 and \
+            abs(train.x0_m - min(prior.x0_m, 0.0)) > RECENTRE_M:
+        again = fit_kinematics(meas, base, dataclasses.replace(prior, x0_m=train.x0_m), **options)
+        again.twin_runs += train.twin_runs
+        return again
+    return train
+
+
+def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None = None,
+                   run=twin_runs.run_accel, accelerations: bool = True,
+                   keep: tuple | None = None, half_width: float | None = None,
+                   x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
+                   min_score: float = MIN_SCORE, speed_held_at_s: float | None = None) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command

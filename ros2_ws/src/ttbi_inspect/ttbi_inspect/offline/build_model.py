@@ -13,7 +13,8 @@ them):
    (cases.draw_cases with the tuning seed, the speed told up to TUNING_PRIOR off, the kinematics
    estimated as in use) and as many with the true bridge off its model (TUNING_BRIDGE_OFF_SEED);
 3. the calibration (calibrate.py) of the position and size uncertainties from as many tuning
-   passes with an RSSI, and of the train's kinematics from all of them.
+   passes with an RSSI, and of the train's kinematics from those and the exact bridge's
+   defect-free ones.
 
 The template defect, the bands and the priors are the template model's (default the bundled one),
 the first stage's band moved above the bridge's second loaded frequency where that is higher
@@ -89,13 +90,10 @@ def tuning_cases(scenario: dict, n_defect: int, n_free: int, bridge_off: bool = 
 
 def threshold_passes(client, scenario: dict, model: FinderModel, passes: int, progress=None) -> tuple:
     """The threshold's defect-free tuning passes, on the exact bridge and as many with it off
-    (TUNING_BRIDGE_OFF_SEED): (results of both, their scores, the refused, the provenance text)."""
+    (TUNING_BRIDGE_OFF_SEED): (the exact bridge's results, the bridge off's, the provenance text)."""
     exact = run_tuning(client, tuning_cases(scenario, 0, passes), model, scenario, refine=False, progress=progress)
     off = run_tuning(client, tuning_cases(scenario, 0, passes, bridge_off=True), model, scenario, refine=False,
                      progress=progress)
-
-    def scores_of(results):
-        return [r["estimate"]["score"] for r in results if r["estimate"]]
 
     def summary(scores, results):
         top = f"{min(scores):.2f}-{max(scores):.2f}" if scores else "none"
@@ -106,7 +104,12 @@ def threshold_passes(client, scenario: dict, model: FinderModel, passes: int, pr
             f"with the true bridge off its model (seed {TUNING_BRIDGE_OFF_SEED}, cases.random_bridge_off): "
             f"{summary(scores_of(off), off)}; threshold {calibrate.THRESHOLD_MARGIN} above the largest, rounded "
             f"up to {calibrate.THRESHOLD_STEP}")
-    return exact + off, scores_of(exact) + scores_of(off), [r for r in exact + off if r["error"]], text
+    return exact, off, text
+
+
+def scores_of(results: list) -> list:
+    """The first-stage scores of the tuning passes inspected (the refused have none)."""
+    return [r["estimate"]["score"] for r in results if r["estimate"]]
 
 
 def run_tuning(client, todo: list, model: FinderModel, nominal: dict, refine: bool = True, progress=None) -> list:
@@ -140,11 +143,13 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
     model = dataclasses.replace(model, tables=tables)
     t_table = time.perf_counter() - t0
     say(f"response table made ({t_table:.0f} s); threshold from {2 * passes} defect-free tuning passes ...")
-    free, scores, failed_free, threshold_text = threshold_passes(client, nominal, model, passes, progress=say)
-    if len(scores) < 0.8 * len(free):
+    free, off, threshold_text = threshold_passes(client, nominal, model, passes, progress=say)
+    scores = scores_of(free + off)
+    failed_free = [r for r in free + off if r["error"]]
+    if len(scores) < 0.8 * len(free + off):
         raise ScenarioError("scenario", describe_scenario(nominal),
                             f"a train and bridge the finder recognises on its own tuning passes ({len(failed_free)} of "
-                            f"{len(free)} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
+                            f"{len(free + off)} refused, first: {failed_free[0]['error'] if failed_free else '-'})")
     threshold = calibrate.threshold_from_scores(scores)
     model = dataclasses.replace(model, threshold=threshold)
     say(f"threshold {threshold} (scores up to {max(scores):.2f}); calibration from {passes} tuning passes with an RSSI ...")
@@ -154,7 +159,7 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
     floor, coverage = calibrate.scale_floor_from(defect, model)
     kinematics = calibrate.kinematics_calibration(free + defect)
     if tuning_out is not None:
-        tuning_out.extend(free + defect)
+        tuning_out.extend(free + off + defect)
     model = dataclasses.replace(model, scale_floor=floor, kinematics_calibration=kinematics)
     wall = time.perf_counter() - t0
     n_refined = len(calibrate.refined(defect))

@@ -47,7 +47,10 @@ def main(argv=None) -> int:
                   f"({model.made_for!r})", file=sys.stderr)
             return 2
     with dask_client(args.scheduler, args.workers) as client:
-        results, scores, refused, text = build_model.threshold_passes(client, scenario, model, args.runs)
+        exact, off, text = build_model.threshold_passes(client, scenario, model, args.runs)
+    results = exact + off
+    scores = build_model.scores_of(results)
+    refused = [r for r in results if r["error"]]
     threshold = threshold_from_scores(scores) if scores else None
     passes = [{"id": r["case"]["id"], "bridge_off": r["case"]["bridge_off"],
                "score": r["estimate"]["score"] if r["estimate"] else None, "error": r["error"]} for r in results]
