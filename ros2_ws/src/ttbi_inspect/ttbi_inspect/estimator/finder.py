@@ -104,10 +104,10 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        it at mid-pass, and the start fitted again without the strikes (strike_masks), within half
        a sleeper spacing (anywhere the record holds the whole pass where the strikes' speed is
        more than CLEANED_HALF_WIDTH from the first fit's: that fit's start then tells nothing);
-       the strikes' speed change is held in this fit and the next ones (where
+       the strikes' speed change is held in this fit and the first two of step 3 (where
        the strikes do not tell it, a short train's: the first fit's or none, whichever lines them
        up better; the refits, left to seek it, took -1.0 to +0.6 m/s^2 for one-car trains at
-       constant speed, pulled by what is left of the RSSI's response);
+       constant speed, pulled by what is left of the RSSI's response: step 4 judges the third);
     2. with these kinematics the second stage fits the template to the RSSI, and the template's
        whole response, so scaled, is taken off the record;
     3. the kinematics fitted again on that record without the strikes, the start anywhere the
@@ -115,7 +115,7 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        strikes' speed kept (measured: at 175 km/h a one-car fit drifted 0.6 % from the strikes'
        speed, which was right to 0.03 %; the next step chooses between the two); where the
        strikes do not tell the speed change, a third fit keeps their speed when they come and
-       fits the change (a one-car train braking at 0.5 m/s^2 otherwise came out 0.5 % slow at
+       fits the change (a one-car train braking at 0.5 m/s^2 otherwise came out 0.43 % slow at
        mid-pass);
     4. of those trains, and the best of them also whole sleeper spacings ahead or behind, the one
        whose twin's pass with the RSSI explains the record best (_sleeper_with_the_rssi; each

@@ -72,7 +72,7 @@ LADDER_ENVELOPE_RANGE = (0.85, 1.6)
 ringing envelope (envelope_speed_mps) would be 0.85 to 1.6 times theirs. One reference warped
 over +-14 % chose speeds near its own (its sleeper bands, that wide, take in the deck's modes,
 which do not move with the speed); an RSSI's strikes raise the envelope's speed up to 1.56
-times the train's (60 twin passes: 0.90-1.08 of it on defect-free ones, 0.98-1.56 with an RSSI
+times the train's (44 twin passes: 0.90-1.08 of it on 16 defect-free ones, 0.98-1.56 with an RSSI
 of 0.2-1.4 mm)."""
 ENVELOPE_BAND_HZ = (30.0, 450.0)
 ENVELOPE_SMOOTH_S = 0.05
