@@ -82,7 +82,7 @@ ENVELOPE_BIAS = 1.035
 """The envelope's speed was 0.86-1.09 of the train's on 48 twin passes (one and three cars on the
 calibrated deck, one car on the light deck, 60-200 km/h, 0.005-0.05 m/s^2 noise, 3-7 stations):
 the deck rings a little before the first axle enters and after the last leaves. Times 1.035,
-the search's +-14 % holds all of them."""
+it is centred on the defect-free passes (LADDER_ENVELOPE_RANGE holds the rest)."""
 COARSE_STEP = 0.001
 FINE_HALF_WIDTH = 0.006
 FINE_STEP = 0.0001
