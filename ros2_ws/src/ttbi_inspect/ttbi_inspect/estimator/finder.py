@@ -92,6 +92,10 @@ SAME_START_M = 0.01
 SLEEPER_SHIFTS_MAX = 3
 """The last step of a pass with a strong RSSI tries the train this many sleeper spacings ahead and
 behind at most (one first, further while the outermost fits best)."""
+SHIFT_MIN_GAIN = 0.10
+"""... and takes a shift only where it leaves at least this fraction less energy than the train's
+own start: a shift that was right left 31 % less (and of two candidate trains, the one a sleeper
+off left 48 % more), wrong ones 2-3 % less (a long cavity near a support, a bridge model off)."""
 
 
 def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> TrainKinematics:
@@ -185,8 +189,9 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     (locate.refine's residual). The sleeper ringing repeats every spacing and the forced response
     nearly so, which is why the defect-free fits can tie; the RSSI's own ringing at the stations
     does not: where on the span it rings them tells the spacings apart. Shifts of one spacing
-    first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best. Two twin runs per
-    train tried. Returns (that train, the twin runs made)."""
+    first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best; the best shift taken
+    where it explains the record clearly better than the train's own start (SHIFT_MIN_GAIN). Two
+    twin runs per train tried. Returns (that train, the twin runs made)."""
     spacing = sleeper_spacing_m(base)
     span_m = float(base["bridge"]["length_m"])
     fs = meas.sample_rate_hz
@@ -229,7 +234,10 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
         while abs(k) < SLEEPER_SHIFTS_MAX and tried.get(k) is not None and best_shift() == k:
             k += direction
             tried[k] = left_over(train, x_rssi, k, 0.5 * spacing)
-    return tried[best_shift()][1], runs
+    k = best_shift()
+    if k != 0 and tried[k][0] > (1.0 - SHIFT_MIN_GAIN) * here[0]:
+        k = 0
+    return tried[k][1], runs
 
 
 def _stages_one(model, meas, train, span_m, base, run):
