@@ -83,19 +83,25 @@ THREE_CARS = {"id": "three-cars", "deck": "paper_base_140kmh_rssi_quarter", "car
               "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
 
 
+def _finder_on(case: dict) -> tuple[dict, dict]:
+    """(kinematics errors, estimate) of the finder on a study case (offline/cases.run_case) with
+    the bundled model of its train and bridge; the case must not be refused."""
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(case["deck"], case["cars"])
+    model, _ = find_model(nominal)
+    result = cases.run_case(case, model, nominal=nominal)
+    assert result["error"] is None, result["error"]
+    return result["kinematics"], result["estimate"]
+
+
 def test_a_strong_rssi_does_not_move_the_train_by_a_sleeper():
     """A 1.4 mm x 121 mm bulge struck by a one-car train at 66 km/h on the calibrated deck, four
     stations, 0.041 m/s^2 noise: the kinematics fitted on the record without the RSSI's response
     had chosen the train one sleeper spacing (0.6 m) ahead, and the bulge with it; the twin's pass
     with the fitted RSSI tells the spacings apart."""
-    from ttbi_inspect.model.store import find_model
-    from ttbi_inspect.offline import cases
-
-    nominal = cases.nominal_scenario(ONE_CAR_SLOW["deck"], ONE_CAR_SLOW["cars"])
-    model, _ = find_model(nominal)
-    result = cases.run_case(ONE_CAR_SLOW, model, nominal=nominal)
-    assert result["error"] is None, result["error"]
-    errors, estimate = result["kinematics"], result["estimate"]
+    errors, estimate = _finder_on(ONE_CAR_SLOW)
     print(f"speed {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
           f"bulge at {estimate['position_m']:.3f} m (true 6.683 m)")
     assert abs(errors["speed_error"]) < 0.003
@@ -170,14 +176,7 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     and, where the strikes do not tell the speed change (a short train's), a fit of it at the
     strikes' speed; each candidate's RSSI sought again from its strikes (before the mend: as
     ``before`` says; measured after: within 0.05 % and 0.02 m, the RSSI within 0.005 m)."""
-    from ttbi_inspect.model.store import find_model
-    from ttbi_inspect.offline import cases
-
-    nominal = cases.nominal_scenario(case["deck"], case["cars"])
-    model, _ = find_model(nominal)
-    result = cases.run_case(case, model, nominal=nominal)
-    assert result["error"] is None, result["error"]
-    errors, estimate = result["kinematics"], result["estimate"]
+    errors, estimate = _finder_on(case)
     print(f"{case['id']} (before the mend: {before}): speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
           f"{errors['x0_error_m']:+.3f} m, RSSI at {estimate['position_m']:.3f} m (true {case['rssi']['position_m']} m)")
     assert abs(errors["speed_error"]) < 0.003
@@ -200,15 +199,7 @@ def test_a_braking_train_placed_far_off_keeps_the_strikes_speed():
     that keep that speed keep it where the reference's train starts, and from a start 28 m off
     the speed so kept had come out 0.65 % low, the train 0.51 m and the bulge 0.85 m off
     (kinematics.RECENTRE_M: measured after, 0.05 %, 0.02 m and 0.006 m)."""
-    from ttbi_inspect.model.store import find_model
-    from ttbi_inspect.offline import cases
-
-    case = BRAKING_THREE_CARS
-    nominal = cases.nominal_scenario(case["deck"], case["cars"])
-    model, _ = find_model(nominal)
-    result = cases.run_case(case, model, nominal=nominal)
-    assert result["error"] is None, result["error"]
-    errors, estimate = result["kinematics"], result["estimate"]
+    errors, estimate = _finder_on(BRAKING_THREE_CARS)
     print(f"speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
           f"{estimate['train']['acceleration_mps2']:+.2f} m/s2, bulge at {estimate['position_m']:.3f} m (true 2.589 m)")
     assert abs(errors["speed_error"]) < 0.003
