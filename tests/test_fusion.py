@@ -1,5 +1,7 @@
 """Many passes of one bridge (ttbi_inspect.estimator.fusion, .trend, .size).
 
+- The 95 % range against closed forms: a normal posterior's is its central +-1.96 sigma; an
+  exponential one piled at the prior's end reaches that end, from 1 + 0.05 ln 0.05.
 - The likelihood of many passes against closed forms: for one pass and no per-pass error it is
   the single pass's; the common error's Sherman-Morrison marginal equals the Gaussian with the
   full covariance written out.
@@ -25,6 +27,18 @@ from ttbi_inspect.model.finder_model import default_model
 from ttbi_inspect.offline import cases
 
 MODEL = default_model()
+
+
+def test_the_95_percent_range_is_the_shortest_interval():
+    """size.shortest_range on a fine grid: a normal posterior (mean 0.5, sigma 0.05) gives 0.5 +-
+    1.96 sigma; p ~ exp(-(1 - x) / 0.05) on [0, 1], piled at the end, gives [1 + 0.05 ln 0.05, 1]
+    (the 2.5-97.5 % interval, [0.8156, 0.9987], leaves the end out). Within 0.002: the grid step
+    and the quantiles' spacing (1/2000)."""
+    x = np.linspace(0.0, 1.0, 4001)
+    lo, hi = size.shortest_range(x, np.exp(-0.5 * ((x - 0.5) / 0.05) ** 2))
+    assert abs(lo - (0.5 - 1.96 * 0.05)) < 0.002 and abs(hi - (0.5 + 1.96 * 0.05)) < 0.002
+    lo, hi = size.shortest_range(x, np.exp(-(1.0 - x) / 0.05))
+    assert abs(lo - (1.0 + 0.05 * np.log(0.05))) < 0.002 and hi > 0.999
 
 
 def test_passes_likelihood_reduces_to_the_single_pass_one():

@@ -151,7 +151,7 @@ def test_length_identified_short_and_long_cavity(passes, tmp_path):
     """A 50 mm and a 160 mm cavity, both 1.0 mm deep, at 9.0 m (not the response table's 5.0 m),
     140 km/h, 0.01 m/s^2 noise (a 40 mm x 0.8 mm one, which the wheel follows only 0.44 mm deep,
     scored 4.8 at 0.02 m/s^2, below the threshold): the identified lengths are ordered and each true length lies in its
-    stated range (2.5-97.5 %); so does the depth."""
+    stated 95 % range; so does the depth."""
     base = twin_runs.base_scenario(str(passes["scenario"]))
     est = {}
     for length, seed in ((0.050, 21), (0.160, 22)):

@@ -3,8 +3,8 @@
 Real twin passes (in-process runs of the simulator with the track-bridge node's sensor noise,
 0.02 m/s^2, and a long-wave random rail profile the estimator's twin does not know), started at a
 random place before the bridge so that the start is not the scenario's; the estimate starts from a
-speed 2 % off or from none. The tolerances are the issue's: speed within 0.3 %, the leading axle
-within 0.10 m, at constant speed and braking or accelerating at 0.5 m/s^2.
+speed 2 % off or from none. The tolerances are the finder's aims (docs/inspect.md): speed within
+0.3 %, the leading axle within 0.10 m, at constant speed and braking or accelerating at 0.5 m/s^2.
 """
 
 from __future__ import annotations
@@ -206,3 +206,55 @@ def test_a_braking_train_placed_far_off_keeps_the_strikes_speed():
     assert abs(errors["x0_error_m"]) < 0.10
     assert estimate["train"]["acceleration_mps2"] == pytest.approx(-0.5, abs=0.05)
     assert estimate["position_m"] == pytest.approx(2.589, abs=0.05)
+
+
+# Passes of a study draw whose speed change went wrong with a constant-speed first search, or
+# with no check against the best constant-speed fit.
+BRAKING_THREE_CARS_DEEP = {"id": "braking-three-cars-deep", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 3,
+                           "speed_kmh": 127.3, "start_m": -4.455, "profile": {"psd": "fra_class_4", "seed": 902638706,
+                                                                              "wavelength_range_m": [3.0, 50.0]},
+                           "stations": [1, 2, 3, 4, 6, 7], "noise_mps2": 0.0056, "noise_seed": 423975139,
+                           "rssi": {"position_m": 6.856, "length_m": 0.153, "amplitude_m": -0.001195},
+                           "bridge_off": None, "acceleration_mps2": -0.5, "prior": "none"}
+CONSTANT_BRIDGE_OFF = {"id": "constant-bridge-off", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                       "speed_kmh": 172.7, "start_m": -5.349, "profile": {"psd": "german_high_speed_low",
+                                                                          "seed": 522251111,
+                                                                          "wavelength_range_m": [3.0, 50.0]},
+                       "stations": [2, 3, 5, 7], "noise_mps2": 0.0424, "noise_seed": 694973825,
+                       "rssi": {"position_m": 4.979, "length_m": 0.12, "amplitude_m": 0.00033},
+                       "bridge_off": {"E": 0.9746, "density": 0.9755, "damping_ratio": 0.0118},
+                       "acceleration_mps2": 0.0, "prior": 0.019}
+
+
+def test_the_first_search_spans_speed_changes():
+    """Three cars braking at 0.5 m/s^2 from 127.3 km/h over a 1.2 mm x 153 mm cavity, no speed
+    told, a 2.65 s record: a constant-speed first search fitted the speed of one part of it, and
+    the ridge search about that took +0.27 m/s^2; the strikes do not tell the change for three cars
+    at this speed, and the refits came out at -0.34 m/s^2, the leading axle 0.34 m off. The first
+    search over speed changes too (kinematics.COARSE_ACCELERATION_STEP_MPS2; measured after: -0.54
+    m/s^2, 0.04 m, the cavity within 0.001 m)."""
+    errors, estimate = _finder_on(BRAKING_THREE_CARS_DEEP)
+    print(f"speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
+          f"{estimate['train']['acceleration_mps2']:+.2f} m/s2, cavity at {estimate['position_m']:.3f} m (true 6.856 m)")
+    assert abs(errors["speed_error"]) < 0.003
+    assert abs(errors["x0_error_m"]) < 0.10
+    assert estimate["train"]["acceleration_mps2"] == pytest.approx(-0.5, abs=0.1)
+    assert estimate["kind"] == "cavity" and estimate["position_m"] == pytest.approx(6.856, abs=0.05)
+
+
+def test_a_speed_change_is_kept_only_where_it_beats_the_best_constant_speed():
+    """One car at a constant 172.7 km/h, the bridge model off (E -2.5 %, density -2.5 %, damping
+    1.2 % for 2 %), the speed told 1.9 % off: refined from the first search's best start alone the
+    fit took +0.5 m/s^2 (score 16.5, the leading axle 0.12 m off); refined from that search's best
+    constant-speed start it scores as well (16.54), and the speed is taken as constant
+    (kinematics.ACCELERATION_MIN_GAIN; the leading axle then 0.07 m off)."""
+    from ttbi_inspect.offline import cases
+
+    case = CONSTANT_BRIDGE_OFF
+    nominal = cases.nominal_scenario(case["deck"], case["cars"])
+    train = estimate_kinematics(cases.measure(case, nominal), nominal, cases.prior_kinematics(case, nominal))
+    print(f"speed {100 * (train.speed_mps * 3.6 / case['speed_kmh'] - 1):+.3f} %, {train.acceleration_mps2:+.2f} m/s2, "
+          f"leading axle {train.x0_m - case['start_m']:+.3f} m, score {train.score:.2f}")
+    assert train.acceleration_mps2 == 0.0
+    assert train.speed_mps * 3.6 == pytest.approx(case["speed_kmh"], rel=0.003)
+    assert abs(train.x0_m - case["start_m"]) < 0.10

@@ -96,14 +96,17 @@ RIDGE_STEP = 0.0002
 steps, each with speeds +-RIDGE_HALF_WIDTH about the ridge in relative steps of RIDGE_STEP."""
 COARSE_ACCELERATION_STEP_MPS2 = 0.5
 COARSE_ACCELERATION_SPEED_STEP = 0.002
-COARSE_ACCELERATION_MIN_DURATION_S = 3.0
-"""Records longer than this (s) are searched first over speed changes too, in these steps (m/s^2)
-with speeds in these relative steps: a train braking at 0.5 m/s^2 over a 4 s record slows by 2
-m/s, more than the constant-speed search can follow (a one-car pass's record, at most about 2.6 s,
-is searched at constant speed first: its speed change is the ridge search's to find)."""
+"""Where speed changes are fitted, the first search spans them too, in these steps (m/s^2), with
+speeds in these relative steps. A constant-speed first search of a train braking at 0.5 m/s^2
+fits the speed of one part of the record, up to 2 % off its speed at mid-pass (three cars, 2.65
+s), where the search along the ridge of equal speed at mid-pass then does not look: it took +0.27
+m/s^2 for -0.5 and placed the axles 0.45 m off."""
 ACCELERATION_MIN_GAIN = 0.5
 """A speed change is kept only where it raises the fit's score (_match_score) by at least this
-much over the constant speed's; else the speed is taken as constant."""
+much over the constant speed's: along the ridge, and over the best constant-speed start of the
+first search refined at constant speed (a one-car train at constant speed, fitted with +0.5 m/s^2
+from the first search's best start, scored 16.5, refined from its best constant-speed start
+17.0); else the speed is taken as constant."""
 FINE_ACCELERATION_STEP_MPS2 = 0.01
 FINE_RIDGE_HALF_WIDTH = 0.0005
 """The last search: accelerations +-RIDGE_ACCELERATION_STEP_MPS2 about the ridge's best in these
@@ -474,20 +477,22 @@ def ladder_speeds_mps(envelope_mps: float, least_mps: float) -> np.ndarray:
 
 def _coarse_fit(v_mps, half_width, *, meas, base, x_guess, a, accelerations, a_max, sleeper_m, run, keep,
                 x0_window_m):
-    """The first search: one reference run at v_mps, the speeds within +-half_width of it (with a
-    long record the speed changes too, COARSE_ACCELERATION_*): (v, a, x0, peaks, bands) of its best
-    fit, v None where no start holds the whole pass."""
+    """The first search: one reference run at v_mps, the speeds within +-half_width of it (where
+    speed changes are fitted, those too, COARSE_ACCELERATION_*): (v, a, x0, peaks, bands) of its
+    best fit, v None where no start holds the whole pass, and (where speed changes are fitted) the
+    same of its best fit at constant speed, else None."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     x_ref = x_guess - REFERENCE_LEAD_M
     x_end = x_guess + 1.1 * v_mps * (1.0 + half_width) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
     prepared = _prepare(meas, base, v_mps, half_width, x_ref, x_guess, x_end, sleeper_m, run, keep, x0_window_m)
-    pairs = constant_speed_pairs(v_mps, half_width, COARSE_STEP, a)
-    if accelerations and duration > COARSE_ACCELERATION_MIN_DURATION_S:
-        # a long record: a train's speed may change by more than the search's step over it
-        pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
-                          for u in speed_grid(v_mps, half_width, COARSE_ACCELERATION_SPEED_STEP)])
+    if not accelerations:
+        _, v, a, x0, peaks, bands = _search(meas, prepared, constant_speed_pairs(v_mps, half_width, COARSE_STEP, a))
+        return v, a, x0, peaks, bands, None
+    pairs = np.array([(u, float(b)) for b in _steps(ACCELERATIONS_MPS2, COARSE_ACCELERATION_STEP_MPS2)
+                      for u in speed_grid(v_mps, half_width, COARSE_ACCELERATION_SPEED_STEP)])
     _, v, a, x0, peaks, bands = _search(meas, prepared, pairs)
-    return v, a, x0, peaks, bands
+    constant = _search(meas, prepared, pairs[np.abs(pairs[:, 1]) < 1e-9])[1:5]
+    return v, a, x0, peaks, bands, (constant[0], constant[1], constant[2], constant[3], bands)
 
 
 RECENTRE_M = 0.5
@@ -551,6 +556,7 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
     coarse = dict(meas=meas, base=base, x_guess=x_guess, a=a, accelerations=accelerations, a_max=a_max,
                   sleeper_m=sleeper_m, run=run, keep=keep, x0_window_m=x0_window_m)
     v = prior.speed_mps if prior is not None else None
+    constant = None
     if prior is None:
         # no speed to start from: the rungs of speeds about the ringing envelope's, the best fit of all
         train_length = -float(geometry.axle_offsets_m[-1])
@@ -559,31 +565,42 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
                                                 (span_m + train_length) / duration)]
         runs += len(fits)
         found = [f for f in fits if f[0] is not None]
-        v, a, x0, peaks, bands = max(found, key=lambda f: _match_score(f[3], meas, f[4])) if found else fits[-1]
+        v, a, x0, peaks, bands, _ = max(found, key=lambda f: _match_score(f[3], meas, f[4])) if found else fits[-1]
         _check_recognised(v, peaks, bands, meas, duration, min_score)
+        at_rest = [f[5] for f in found if f[5] is not None and f[5][0] is not None]
+        constant = max(at_rest, key=lambda f: _match_score(f[3], meas, f[4])) if at_rest else None
     elif half_width is None or half_width > 0.0:
-        v, a, x0, peaks, bands = _coarse_fit(v, COARSE_HALF_WIDTH if half_width is None else half_width, **coarse)
+        v, a, x0, peaks, bands, constant = _coarse_fit(v, COARSE_HALF_WIDTH if half_width is None else half_width,
+                                                       **coarse)
         runs += 1
         _check_recognised(v, peaks, bands, meas, duration, min_score)
-    # refine: the twin at the fitted speed, a finer search around it (with half_width 0: the speed kept)
-    x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
-    x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
-    t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
-    if speed_held_at_s is not None and half_width == 0.0:
-        t_mid = float(speed_held_at_s)
-    fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep, x0_window_m)
-    runs += 1
-    if accelerations:
-        # along the ridge of equal speed at mid-pass, then a fine grid about its best point
-        ridge = ridge_pairs(v, a, t_mid, _steps(ACCELERATIONS_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
-                            min(fine_half, RIDGE_HALF_WIDTH), RIDGE_STEP)
-        _, v_r, a_r, _, peaks, bands = _search(meas, fine, ridge)
-        score_a = _check_recognised(v_r, peaks, bands, meas, duration, min_score)
-        _, _, _, _, peaks_0, _ = _search(meas, fine, ridge[np.abs(ridge[:, 1]) < 1e-9])
-        gain = score_a - _match_score(peaks_0, meas, bands)
-        accelerations = gain >= ACCELERATION_MIN_GAIN
-    if accelerations:
+
+    def refine(v, a, x0, accelerations):
+        """The twin at the fitted speed, a finer search around it (with half_width 0: the speed
+        kept): (v, a, x0, peaks, bands, sigma_v, sigma_a)."""
+        x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
+        x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
+        t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
+        if speed_held_at_s is not None and half_width == 0.0:
+            t_mid = float(speed_held_at_s)
+        fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep,
+                        x0_window_m)
+        if accelerations:
+            # along the ridge of equal speed at mid-pass, then a fine grid about its best point
+            ridge = ridge_pairs(v, a, t_mid, _steps(ACCELERATIONS_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
+                                min(fine_half, RIDGE_HALF_WIDTH), RIDGE_STEP)
+            _, v_r, a_r, _, peaks, bands = _search(meas, fine, ridge)
+            score_a = _check_recognised(v_r, peaks, bands, meas, duration, min_score)
+            _, _, _, _, peaks_0, _ = _search(meas, fine, ridge[np.abs(ridge[:, 1]) < 1e-9])
+            accelerations = score_a - _match_score(peaks_0, meas, bands) >= ACCELERATION_MIN_GAIN
+            if not accelerations:
+                # taken as constant: the ridge's speed at mid-pass
+                v, a = v + a * t_mid, 0.0
+        if not accelerations:
+            pairs = constant_speed_pairs(v, fine_half, FINE_STEP, a)
+            corr_f, v, a, x0, peaks, bands = _search(meas, fine, pairs)
+            return v, a, x0, peaks, bands, _half_width(pairs[:, 0], corr_f), None
         a_fine = a_r + _steps((-RIDGE_ACCELERATION_STEP_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
                               FINE_ACCELERATION_STEP_MPS2)
         a_fine = a_fine[(a_fine >= ACCELERATIONS_MPS2[0] - 1e-9) & (a_fine <= ACCELERATIONS_MPS2[1] + 1e-9)]
@@ -592,11 +609,18 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         corr_f = corr_f.reshape(a_fine.size, -1)
         row = int(np.argmax(corr_f.max(axis=1)))
         sigma_v = _half_width(grid[row * corr_f.shape[1]:(row + 1) * corr_f.shape[1], 0], corr_f[row])
-        sigma_a = _half_width(a_fine, corr_f.max(axis=1))
-    else:
-        pairs = constant_speed_pairs(v, fine_half, FINE_STEP, a)
-        corr_f, v, a, x0, peaks, bands = _search(meas, fine, pairs)
-        sigma_v, sigma_a = _half_width(pairs[:, 0], corr_f), None
+        return v, a, x0, peaks, bands, sigma_v, _half_width(a_fine, corr_f.max(axis=1))
+
+    v, a, x0, peaks, bands, sigma_v, sigma_a = refine(v, a, x0, accelerations)
+    runs += 1
+    if constant is not None and a != 0.0:
+        # the best constant-speed start of the first search refined at constant speed: the speed
+        # change kept only where it explains the record clearly better (ACCELERATION_MIN_GAIN)
+        held = refine(constant[0], 0.0, constant[2], False)
+        runs += 1
+        if held[0] is not None and _match_score(peaks, meas, bands) - _match_score(held[3], meas, held[4]) < \
+                ACCELERATION_MIN_GAIN:
+            v, a, x0, peaks, bands, sigma_v, sigma_a = held
     score = _check_recognised(v, peaks, bands, meas, duration, min_score)
     note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
     return TrainKinematics(float(v), float(x0), geometry.axle_offsets_m, float(a), True, sigma_v,

@@ -20,7 +20,7 @@ from .size import SizePosterior
 
 FALSE_ALARM_NOTE = ("threshold from defect-free twin runs with sensor noise (python -m ttbi_inspect.offline.tune); "
                     "docs/inspect.md states the false-alarm rate measured on held-out runs")
-SIZE_NOTE = ("depth and length: posterior medians on the twin's response table; ranges 2.5-97.5 %; "
+SIZE_NOTE = ("depth and length: posterior medians on the twin's response table; ranges the shortest holding 95 %; "
              "depth_sigma_m half the 16-84 % interval")
 
 

@@ -15,7 +15,7 @@ with a uniform prior over the model's ``depth_prior_m`` and ``length_prior_m`` a
 ``scale_floor``, the table's relative model error measured on the tuning set (the response of
 one pass is not exactly the reference position's: other stations, another place on the span, the
 random profile). Reported: the marginal medians of d and l, the depth's standard uncertainty
-(half the 16-84 % interval) and the 2.5-97.5 % interval of each. The negative log-likelihood on
+(half the 16-84 % interval) and the shortest interval holding 95 % of each (shortest_range). The negative log-likelihood on
 the grid is kept with them (:class:`SizePosterior`); the evidence of several passes of one defect
 is combined with the table's error common to all of them (:func:`fused_negative_log_likelihood`).
 
@@ -48,9 +48,9 @@ class SizePosterior:
     kind: str
     depth_m: float
     depth_sigma_m: float
-    depth_range_m: tuple       # 2.5-97.5 % of the posterior
+    depth_range_m: tuple       # the shortest 95 % interval of the posterior (shortest_range)
     length_m: float
-    length_range_m: tuple      # 2.5-97.5 % of the posterior
+    length_range_m: tuple      # the shortest 95 % interval of the posterior
     depth_grid_m: np.ndarray
     length_grid_m: np.ndarray
     nll: np.ndarray
@@ -92,6 +92,25 @@ def _quantiles(grid: np.ndarray, p: np.ndarray, qs) -> list:
     c = np.cumsum(p)
     c = c / c[-1]
     return [float(np.interp(q, c, grid)) for q in qs]
+
+
+RANGE_MASS = 0.95
+RANGE_TRIALS = 101
+"""The reported ranges: the shortest interval that holds this much of the marginal posterior (the
+highest-density one where that has one peak), among RANGE_TRIALS intervals whose lower ends lie at
+evenly spaced quantiles from 0 to 1 - RANGE_MASS. Where the posterior piles up at an end of the
+prior (a defect as deep as the table goes), the range then reaches that end; the 2.5-97.5 %
+interval would leave the end out however sure the posterior is of it."""
+
+
+def shortest_range(grid: np.ndarray, p: np.ndarray, mass: float = RANGE_MASS) -> tuple:
+    """(low, high): the shortest interval of ``grid`` that holds ``mass`` of the posterior ``p``
+    (RANGE_TRIALS)."""
+    lower = np.linspace(0.0, 1.0 - mass, RANGE_TRIALS)
+    lo = np.array(_quantiles(grid, p, lower))
+    hi = np.array(_quantiles(grid, p, lower + mass))
+    k = int(np.argmin(hi - lo - 1e-12 * lower))
+    return float(lo[k]), float(hi[k])
 
 
 def negative_log_likelihood(model: FinderModel, a, sigma_a, kind: str, speed_kmh: float,
@@ -156,10 +175,10 @@ def posterior_from(model: FinderModel, kind: str, nll: np.ndarray) -> SizePoster
     depth_grid, length_grid = grids(model)
     p = posterior_of(nll)
     pd, pl = p.sum(axis=0), p.sum(axis=1)
-    d16, d50, d84, d025, d975 = _quantiles(depth_grid, pd, (0.16, 0.5, 0.84, 0.025, 0.975))
-    l50, l025, l975 = _quantiles(length_grid, pl, (0.5, 0.025, 0.975))
-    return SizePosterior(kind, d50, 0.5 * (d84 - d16), (d025, d975), l50, (l025, l975), depth_grid, length_grid,
-                         nll, p)
+    d16, d50, d84 = _quantiles(depth_grid, pd, (0.16, 0.5, 0.84))
+    l50 = _quantiles(length_grid, pl, (0.5,))[0]
+    return SizePosterior(kind, d50, 0.5 * (d84 - d16), shortest_range(depth_grid, pd), l50,
+                         shortest_range(length_grid, pl), depth_grid, length_grid, nll, p)
 
 
 def posterior_of(nll: np.ndarray) -> np.ndarray:
