@@ -193,6 +193,23 @@ def test_fast_shift_fit_matches_the_full_scan():
 
 
 @pytest.mark.physics
+def test_each_twin_run_of_a_pass_is_made_once():
+    """finder.once_per_scenario: the same scenario asked for twice is run once and its record
+    handed out again; another scenario is run."""
+    from ttbi_inspect.estimator.finder import once_per_scenario
+    made = []
+
+    def run(scenario):
+        made.append(scenario["vehicle"]["speed_kmh"])
+        return object()
+
+    run_once = once_per_scenario(run)
+    a = run_once({"vehicle": {"speed_kmh": 100.0}, "track": {"rssi": []}})
+    b = run_once({"track": {"rssi": []}, "vehicle": {"speed_kmh": 100.0}})
+    c = run_once({"vehicle": {"speed_kmh": 100.1}, "track": {"rssi": []}})
+    assert a is b and c is not a and made == [100.0, 100.1]
+
+
 def test_comb_of_white_noise_is_chi_square():
     """For unit white noise the comb is chi-square with (window samples x stations) degrees of
     freedom: mean dof, variance 2 dof (what the score's scale assumes), within 5 % / 25 %."""

@@ -22,6 +22,7 @@ strike on the span, and the twin's background a train that starts off the bridge
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 
@@ -247,14 +248,30 @@ def _stages_one(model, meas, train, span_m, base, run):
     return smooth, detect.detect(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
 
 
+def once_per_scenario(run):
+    """``run`` (scenario -> AccelRecord) that runs each scenario once and hands out its record again
+    when asked for the same scenario (the records are only read): a pass's stages ask for some twin
+    runs twice (the chosen train's defect-free pass, in the sleeper check and again before the last
+    first stage; 2 of 24 on a pass with a strong RSSI)."""
+    records = {}
+
+    def run_once(scenario: dict):
+        key = json.dumps(scenario, sort_keys=True, default=repr)
+        if key not in records:
+            records[key] = run(scenario)
+        return records[key]
+    return run_once
+
+
 def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics | None, span_m: float,
                   base: dict | None = None, refine: bool = True, run=twin_runs.run_accel,
                   train_given: bool = False) -> PassEstimate:
     """The estimate of one pass (module doc); ``run(scenario) -> AccelRecord`` runs the twin (in
-    this process by default). ``train_given``: ``train`` is exact (an axle counter's), not a
-    prior: it is not estimated. Where the first stage finds a strong RSSI, its strikes set the
+    this process by default; each scenario once: once_per_scenario). ``train_given``: ``train`` is
+    exact (an axle counter's), not a prior: it is not estimated. Where the first stage finds a strong RSSI, its strikes set the
     train's speed and the start is fitted again without them (STRIKES_MIN_SCORE)."""
     estimate = base is not None and not train_given
+    run = once_per_scenario(run)
     if base is not None:
         model.check(base)
     if estimate:
