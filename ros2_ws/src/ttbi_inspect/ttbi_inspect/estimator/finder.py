@@ -268,8 +268,9 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
                   train_given: bool = False) -> PassEstimate:
     """The estimate of one pass (module doc); ``run(scenario) -> AccelRecord`` runs the twin (in
     this process by default; each scenario once: once_per_scenario). ``train_given``: ``train`` is
-    exact (an axle counter's), not a prior: it is not estimated. Where the first stage finds a strong RSSI, its strikes set the
-    train's speed and the start is fitted again without them (STRIKES_MIN_SCORE)."""
+    exact (an axle counter's), not a prior: it is not estimated. Where the first stage finds a
+    strong RSSI, its strikes set the train's speed and the start is fitted again without them
+    (STRIKES_MIN_SCORE)."""
     estimate = base is not None and not train_given
     run = once_per_scenario(run)
     if base is not None:

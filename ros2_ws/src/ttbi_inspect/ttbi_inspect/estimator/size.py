@@ -15,9 +15,10 @@ with a uniform prior over the model's ``depth_prior_m`` and ``length_prior_m`` a
 ``scale_floor``, the table's relative model error measured on the tuning set (the response of
 one pass is not exactly the reference position's: other stations, another place on the span, the
 random profile). Reported: the marginal medians of d and l, the depth's standard uncertainty
-(half the 16-84 % interval) and the shortest interval holding 95 % of each (shortest_range). The negative log-likelihood on
-the grid is kept with them (:class:`SizePosterior`); the evidence of several passes of one defect
-is combined with the table's error common to all of them (:func:`fused_negative_log_likelihood`).
+(half the 16-84 % interval) and the shortest interval holding 95 % of each (shortest_range).
+The negative log-likelihood on the grid is kept with them (:class:`SizePosterior`); the evidence
+of several passes of one defect is combined with the table's error common to all of them
+(:func:`fused_negative_log_likelihood`).
 
 Where the length is not identified, the posterior says so by a wide interval: the two bands'
 scales fix the strike's size and only weakly its frequency content, so a short deep cavity and a
