@@ -105,8 +105,8 @@ ACCELERATION_MIN_GAIN = 0.5
 """A speed change is kept only where it raises the fit's score (_match_score) by at least this
 much over the constant speed's: along the ridge, and over the best constant-speed start of the
 first search refined at constant speed (a one-car train at constant speed, fitted with +0.5 m/s^2
-from the first search's best start, scored 16.5, refined from its best constant-speed start
-17.0); else the speed is taken as constant."""
+from the first search's best start, scored 16.5, its start 0.12 m off; refined at constant speed
+from its best constant-speed start, 16.5 too, 0.07 m off); else the speed is taken as constant."""
 FINE_ACCELERATION_STEP_MPS2 = 0.01
 FINE_RIDGE_HALF_WIDTH = 0.0005
 """The last search: accelerations +-RIDGE_ACCELERATION_STEP_MPS2 about the ridge's best in these
