@@ -492,7 +492,7 @@ def _coarse_fit(v_mps, half_width, *, meas, base, x_guess, a, accelerations, a_m
                       for u in speed_grid(v_mps, half_width, COARSE_ACCELERATION_SPEED_STEP)])
     _, v, a, x0, peaks, bands = _search(meas, prepared, pairs)
     constant = _search(meas, prepared, pairs[np.abs(pairs[:, 1]) < 1e-9])[1:5]
-    return v, a, x0, peaks, bands, (constant[0], constant[1], constant[2], constant[3], bands)
+    return v, a, x0, peaks, bands, (*constant, bands)
 
 
 RECENTRE_M = 0.5
