@@ -210,6 +210,34 @@ def test_each_twin_run_of_a_pass_is_made_once():
     assert a is b and c is not a and made == [100.0, 100.1]
 
 
+@pytest.mark.physics
+def test_a_longer_twin_run_serves_a_shorter_one_with_its_first_seconds():
+    """finder.once_per_scenario: a run asked for 2.0 s after the same run of 2.6 s is the longer
+    run's first 2.0 s, not a new run; the twin's own 2.0 s run (its exit track cut 20 m shorter)
+    has the same sample times and accelerations within 1e-9 of their peak (measured 3e-10)."""
+    from ttbi_inspect.estimator.finder import once_per_scenario
+    from ttbi_inspect.offline import cases
+    made = []
+
+    def run(scenario):
+        made.append(scenario["run"]["duration_s"])
+        return twin_runs.run_accel(scenario)
+
+    nominal = cases.nominal_scenario(cases.DEFAULT_DECK, 1)
+    longer, shorter = (twin_runs.variant(nominal, speed_kmh=120.0, start_m=-12.0, duration_s=d, sample_rate_Hz=2000.0)
+                       for d in (2.6, 2.0))
+    assert longer["track"]["exit_length_m"] > shorter["track"]["exit_length_m"]
+    run_once = once_per_scenario(run)
+    run_once(longer)
+    served = run_once(shorter)
+    assert made == [2.6]
+    own = twin_runs.run_accel(shorter)
+    assert np.array_equal(served.t_s, own.t_s)
+    peak = float(np.max(np.abs(own.acc_mps2)))
+    assert np.max(np.abs(served.acc_mps2 - own.acc_mps2)) < 1e-9 * peak
+    assert run_once(longer).t_s.size > served.t_s.size and made == [2.6]
+
+
 def test_comb_of_white_noise_is_chi_square():
     """For unit white noise the comb is chi-square with (window samples x stations) degrees of
     freedom: mean dof, variance 2 dof (what the score's scale assumes), within 5 % / 25 %."""

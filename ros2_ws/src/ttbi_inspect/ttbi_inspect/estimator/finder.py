@@ -248,18 +248,37 @@ def _stages_one(model, meas, train, span_m, base, run):
     return smooth, detect.detect(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model)
 
 
+def _run_length(scenario: dict) -> tuple[str, float | None]:
+    """(the scenario but for how long it runs, its run length in s or None for its natural end):
+    two runs with the same first part are the same run, the shorter one its first seconds (the exit
+    track, cut to the run's end, is longer under the longer run's train, beyond its wheels)."""
+    s = dict(scenario, run={k: v for k, v in (scenario.get("run") or {}).items() if k != "duration_s"},
+             track={k: v for k, v in (scenario.get("track") or {}).items() if k != "exit_length_m"})
+    duration = (scenario.get("run") or {}).get("duration_s")
+    return json.dumps(s, sort_keys=True, default=repr), None if duration is None else float(duration)
+
+
 def once_per_scenario(run):
     """``run`` (scenario -> AccelRecord) that runs each scenario once and hands out its record again
-    when asked for the same scenario (the records are only read): a pass's stages ask for some twin
-    runs twice (the chosen train's defect-free pass, in the sleeper check and again before the last
-    first stage; 2 of 24 on a pass with a strong RSSI)."""
+    when asked for the same scenario, or its first seconds when asked for the same run made shorter
+    (_run_length; the records are only read): a pass's stages ask for some twin runs twice (the
+    chosen train's defect-free pass, in the sleeper check and again before the last first stage; 2
+    of 24 on a pass with a strong RSSI), and its kinematics fits the same reference pass at different
+    lengths (kinematics.reference_extent)."""
     records = {}
 
     def run_once(scenario: dict):
-        key = json.dumps(scenario, sort_keys=True, default=repr)
-        if key not in records:
-            records[key] = run(scenario)
-        return records[key]
+        key, duration = _run_length(scenario)
+        made = records.setdefault(key, {})
+        if duration in made:
+            return made[duration]
+        longer = [d for d in made if d is not None and duration is not None and d >= duration]
+        if longer:
+            rec = made[min(longer)]
+            keep = rec.t_s <= duration + 1e-9
+            return dataclasses.replace(rec, t_s=rec.t_s[keep], acc_mps2=rec.acc_mps2[keep])
+        made[duration] = run(scenario)
+        return made[duration]
     return run_once
 
 

@@ -40,6 +40,7 @@ record without a pass, the wrong train or bridge), and the estimate is refused.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -113,6 +114,15 @@ FINE_RIDGE_HALF_WIDTH = 0.0005
 steps, speeds +-FINE_RIDGE_HALF_WIDTH about the ridge in steps of FINE_STEP."""
 REFERENCE_LEAD_M = 10.0
 """The twin's reference pass starts this far before the measured one is thought to (m)."""
+REFERENCE_SPEED_STEP = 0.002
+REFERENCE_START_STEP_M = 1.0
+REFERENCE_END_STEP_M = 5.0
+"""A reference pass is run at the speed asked for rounded to relative steps of
+REFERENCE_SPEED_STEP (its searches warp it to the speeds they try, as they warp it up to
+COARSE_HALF_WIDTH away), from its start rounded down to a whole REFERENCE_START_STEP_M, to its end
+rounded up to REFERENCE_END_STEP_M: the fits of one pass that ask for nearly the same reference
+(the refits of finder.py at the RSSI's strikes' speed, the fits of one pass told different speeds)
+then ask for the same twin run, which is made once (finder.once_per_scenario)."""
 
 
 @dataclass
@@ -261,15 +271,28 @@ def high_band_hz(speed_mps: float, sleeper_m: float) -> tuple:
     return (min(HIGH_BAND_HZ[0], FUNDAMENTAL_MARGIN * speed_mps / sleeper_m), HIGH_BAND_HZ[1])
 
 
+def reference_extent(v_mps: float, x_start_m: float, x_end_m: float) -> tuple[float, float, float]:
+    """The reference pass run for one asked for at v_mps from x_start_m to x_end_m (m/s, m, m):
+    (speed, start, end) rounded as REFERENCE_SPEED_STEP says; it holds the one asked for."""
+    step = math.log1p(REFERENCE_SPEED_STEP)
+    v_run = math.exp(round(math.log(v_mps) / step) * step)
+    x_run = math.floor(x_start_m / REFERENCE_START_STEP_M) * REFERENCE_START_STEP_M
+    x_end_run = math.ceil(x_end_m / REFERENCE_END_STEP_M) * REFERENCE_END_STEP_M
+    return v_run, x_run, max(x_end_run, x_end_m)
+
+
 def _reference(base: dict, meas: Measurement, v_ref: float, x_ref: float, x_end: float, run, high_band: list,
                low_band: tuple):
-    """The twin's defect-free pass of the train at v_ref from x_ref until its leading axle is at
-    x_end (m): (t_s, acc band-passed in both bands)."""
+    """The twin's defect-free pass of the train at about v_ref from about x_ref until its leading
+    axle is at least at x_end (m; reference_extent): (t_s, acc band-passed in both bands), the
+    speed and the start it was run with."""
     fs = meas.sample_rate_hz
-    sc = twin_runs.variant(base, speed_kmh=v_ref * 3.6, rssi=[], random_profile=None, stations=meas.stations,
-                           sample_rate_Hz=twin_runs.twin_rate_hz(fs), start_m=x_ref, duration_s=(x_end - x_ref) / v_ref)
+    v_run, x_run, x_end_run = reference_extent(v_ref, x_ref, x_end)
+    sc = twin_runs.variant(base, speed_kmh=v_run * 3.6, rssi=[], random_profile=None, stations=meas.stations,
+                           sample_rate_Hz=twin_runs.twin_rate_hz(fs), start_m=x_run,
+                           duration_s=(x_end_run - x_run) / v_run)
     rec = run(sc)
-    return rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, low_band)
+    return (rec.t_s, _bands(rec.acc_mps2, fs, high_band), _band(rec.acc_mps2, fs, low_band)), v_run, x_run
 
 
 def _warp_search(t_s, m_high, m_low, ref, v_ref, x_ref, x_centre, pairs, whole_pass, dropped=None):
@@ -431,19 +454,19 @@ class _Prepared:
 
 def _prepare(meas, base, v_ref, band_half_width, x_ref, x_centre, x_end, sleeper_m, run, keep,
              x0_window_m: tuple | None = None) -> _Prepared:
-    """One reference run at v_ref from x_ref to x_end (lag 0: the measured train from x_centre), the measurement in the sleeper bands for
+    """One reference run at about v_ref from about x_ref to x_end (_reference; lag 0: the measured train from x_centre), the measurement in the sleeper bands for
     speeds v_ref (1 +- band_half_width) and the low band, on the samples ``keep`` (high band, low
     band: the others set to zero after the band-passes)."""
     fs = meas.sample_rate_hz
     high = sleeper_bands_hz(v_ref, band_half_width, sleeper_m, fs)
     low = low_band_hz(high, fs)
     m_bands = (_bands(meas.acc_mps2, fs, high) * keep[0], _band(meas.acc_mps2, fs, low) * keep[1])
-    ref = _reference(base, meas, v_ref, x_ref, x_end, run, high, low)
+    ref, v_run, x_run = _reference(base, meas, v_ref, x_ref, x_end, run, high, low)
     geometry = scenario_kinematics(base)
     whole_pass = whole_pass_starts(float(base["bridge"]["length_m"]), float(geometry.axle_offsets_m[-1]),
                                    float(meas.t_s[-1] - meas.t_s[0]), x0_window_m)
     dropped = tuple(None if np.all(k > 0.0) else 1.0 - k[:, 0] for k in keep)
-    return _Prepared(m_bands, dropped, ref, v_ref, x_ref, x_centre, (high, low), whole_pass)
+    return _Prepared(m_bands, dropped, ref, v_run, x_run, x_centre, (high, low), whole_pass)
 
 
 def _search(meas, prepared: _Prepared, pairs):

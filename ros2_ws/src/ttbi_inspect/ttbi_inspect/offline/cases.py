@@ -26,7 +26,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..estimator import twin_runs
-from ..estimator.finder import estimate_pass
+from ..estimator.finder import estimate_pass, once_per_scenario
 from ..estimator.kinematics import scenario_kinematics
 from ..estimator.measurement import Measurement, check_series
 from ..model.finder_model import FinderModel
@@ -175,18 +175,20 @@ def kinematics_errors(case: dict, train, meas: Measurement, nominal: dict) -> di
 
 
 def run_case(case: dict, model: FinderModel, refine: bool = True, train_given: bool = False,
-             nominal: dict | None = None) -> dict:
+             nominal: dict | None = None, meas: Measurement | None = None, run=twin_runs.run_accel) -> dict:
     """Measure and inspect one case with ``model``; never raises (errors come back). The estimate as
     JSON (a study's results.json). ``nominal``: the scenario the finder is told (default: the
-    case's deck with its cars)."""
+    case's deck with its cars); ``meas``: the case's measured pass where it was measured already
+    (measure); ``run``: the finder's twin runs (finder.estimate_pass)."""
     t0 = time.perf_counter()
     try:
         if nominal is None:
             nominal = nominal_scenario(case["deck"], case["cars"])
-        meas = measure(case, nominal)
+        if meas is None:
+            meas = measure(case, nominal)
         train = (scenario_kinematics(case_scenario(case, nominal)) if train_given else prior_kinematics(case, nominal))
         estimate = estimate_pass(model, meas, train, float(nominal["bridge"]["length_m"]), nominal, refine=refine,
-                                 train_given=train_given)
+                                 run=run, train_given=train_given)
         est = estimate.to_json()
         est.pop("stations", None)
         return {"case": case, "estimate": est, "kinematics": kinematics_errors(case, estimate.train, meas, nominal),
@@ -194,3 +196,37 @@ def run_case(case: dict, model: FinderModel, refine: bool = True, train_given: b
     except Exception as exc:  # noqa: BLE001 - a failing case is a result of the study
         return {"case": case, "estimate": None, "error": f"{type(exc).__name__}: {exc}",
                 "wall_s": time.perf_counter() - t0}
+
+
+TOLD_KEYS = ("id", "prior", "category")
+"""What a case holds of what the finder is told, and of the case's name, not of its measured pass."""
+
+
+def same_pass(case: dict) -> str:
+    """A key equal for the cases that measure the same pass (they differ only in TOLD_KEYS)."""
+    import json
+    return json.dumps({k: v for k, v in case.items() if k not in TOLD_KEYS}, sort_keys=True)
+
+
+def run_same_pass(group: list, model: FinderModel, nominal: dict | None = None) -> list:
+    """run_case for each of ``group``, cases of one measured pass (same_pass) told different things
+    of it: the pass measured once (the twin's run of a pass is the same whatever the finder is
+    told), and a twin run that the finder asks for in more than one of them made once
+    (finder.once_per_scenario: a run is the same whichever inspection asks for it). Each result's
+    wall_s: its inspection and an equal share of the measurement."""
+    if len({same_pass(c) for c in group}) != 1:
+        raise ValueError("run_same_pass: the cases do not measure one pass")
+    t0 = time.perf_counter()
+    case = group[0]
+    if nominal is None:
+        nominal = nominal_scenario(case["deck"], case["cars"])
+    try:
+        meas = measure(case, nominal)
+    except Exception:  # noqa: BLE001 - run_case reports the measurement's error for each case
+        meas = None
+    share = (time.perf_counter() - t0) / len(group)
+    run = once_per_scenario(twin_runs.run_accel)
+    results = [run_case(c, model, nominal=nominal, meas=meas, run=run) for c in group]
+    for r in results:
+        r["wall_s"] += share
+    return results

@@ -9,7 +9,8 @@ never the tuning seed), each pass inspected with the finder model made for its t
 
 - per deck (calibrated, light) and train (one car, the default three cars): GROUP_DEFECTS passes
   with an RSSI and GROUP_FREE without, each inspected three times, with the speed told exactly,
-  told 1-2 % off, and not told (the same passes: the prior is the only difference);
+  told 1-2 % off, and not told (the same passes, each measured once: the prior is the only
+  difference);
 - the bridge model off (the calibrated deck, one car): every pass's true bridge has E, density
   and damping off the model's (cases.BRIDGE_OFF_BOUNDS), the speed told 1-2 % off;
 - braking and accelerating trains (0.5 m/s^2, either sign), the calibrated deck, one and three
@@ -114,6 +115,15 @@ def category_cases(cat: Category) -> list:
     return out
 
 
+def same_pass_groups(todo: list) -> list:
+    """The cases grouped by the pass they measure (cases.same_pass: a group's categories inspect the
+    same passes told different things), the groups in the order of their first case."""
+    groups = {}
+    for case in todo:
+        groups.setdefault(cases.same_pass(case), []).append(case)
+    return list(groups.values())
+
+
 def models_for(cats: list) -> dict:
     """(deck, cars) -> the finder model made for that train and bridge; ScenarioError naming what to
     build where one is missing."""
@@ -146,23 +156,27 @@ def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, worker
         client.run(cases.warm_worker)
         shared = {key: client.scatter([m, cases.nominal_scenario(*key)], broadcast=True, hash=False) for key, m in models.items()}
         futures = {}
-        for case in todo:
-            model, nominal = shared[(case["deck"], case["cars"])]
-            futures[client.submit(cases.run_case, case, model, nominal=nominal, pure=False)] = ("case", None)
+        for group in same_pass_groups(todo):
+            model, nominal = shared[(group[0]["deck"], group[0]["cars"])]
+            futures[client.submit(cases.run_same_pass, group, model, nominal=nominal, pure=False)] = ("cases", None)
         for name, pool in pools.items():
             model, nominal = shared[(MANY_PASSES.deck, MANY_PASSES.cars)]
             for case in pool:
                 futures[client.submit(fusion_study.inspect_pass, case, model, nominal, pure=False)] = ("pool", name)
-        total = len(futures)
-        for k, fut in enumerate(as_completed(list(futures)), 1):
+        total = len(todo) + sum(len(pool) for pool in pools.values())
+        k = 0
+        for fut in as_completed(list(futures)):
             what, name = futures[fut]
-            if what == "case":
-                results.append(dict(fut.result(), load_average=os.getloadavg()[0]))
+            if what == "cases":
+                done = fut.result()
+                results.extend(dict(r, load_average=os.getloadavg()[0]) for r in done)
                 (out / "results.json").write_text(json.dumps({"results": results}, indent=1))
             else:
-                pooled[name].append(fut.result())
-            if k % 10 == 0 or k == total:
-                say(f"{k}/{total} passes")
+                done = [fut.result()]
+                pooled[name].extend(done)
+            before, k = k, k + len(done)
+            if k // 10 > before // 10 or k == total:
+                say(f"{k}/{total} inspections")
     wall_passes = time.perf_counter() - t0
     many = None
     if fusion:
