@@ -156,17 +156,25 @@ def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, worker
         client.run(cases.warm_worker)
         shared = {key: client.scatter([m, cases.nominal_scenario(*key)], broadcast=True, hash=False) for key, m in models.items()}
         futures = {}
-        for group in same_pass_groups(todo):
-            model, nominal = shared[(group[0]["deck"], group[0]["cars"])]
-            futures[client.submit(cases.run_same_pass, group, model, nominal=nominal, pure=False)] = ("cases", None)
+        # the pools first, so that each pool's analysis (on a worker as soon as its passes are in)
+        # runs beside the single passes, not after them
         for name, pool in pools.items():
             model, nominal = shared[(MANY_PASSES.deck, MANY_PASSES.cars)]
             for case in pool:
                 futures[client.submit(fusion_study.inspect_pass, case, model, nominal, pure=False)] = ("pool", name)
+        for group in same_pass_groups(todo):
+            model, nominal = shared[(group[0]["deck"], group[0]["cars"])]
+            futures[client.submit(cases.run_same_pass, group, model, nominal=nominal, pure=False)] = ("cases", None)
         total = len(todo) + sum(len(pool) for pool in pools.values())
         k = 0
-        for fut in as_completed(list(futures)):
+        many = {}
+        pending = as_completed(list(futures))
+        for fut in pending:
             what, name = futures[fut]
+            if what == "analysis":
+                many[name] = fut.result()
+                say(f"the {name} pool's many-pass analysis done")
+                continue
             if what == "cases":
                 done = fut.result()
                 results.extend(dict(r, load_average=os.getloadavg()[0]) for r in done)
@@ -174,17 +182,18 @@ def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, worker
             else:
                 done = [fut.result()]
                 pooled[name].extend(done)
+                if len(pooled[name]) == len(pools[name]):
+                    model = shared[(MANY_PASSES.deck, MANY_PASSES.cars)][0]
+                    records = fusion_study.in_pool_order(pools[name], pooled[name])
+                    analysis = client.submit(fusion_study.analyse_pool, name, records, model, pure=False, priority=10)
+                    futures[analysis] = ("analysis", name)
+                    pending.add(analysis)
+                    say(f"the {name} pool's passes in: its many-pass analysis started")
             before, k = k, k + len(done)
             if k // 10 > before // 10 or k == total:
                 say(f"{k}/{total} inspections")
     wall_passes = time.perf_counter() - t0
-    many = None
-    if fusion:
-        for name, pool in pools.items():
-            order = {c["id"]: i for i, c in enumerate(pool)}
-            pooled[name].sort(key=lambda r: order.get(getattr(r, "label", ""), len(order)))
-        say("fusing the many-pass sets")
-        many = fusion_study.analyse(pools, pooled, models[(MANY_PASSES.deck, MANY_PASSES.cars)])
+    many = {name: many[name] for name in pools} if fusion else None
     return {"results": sorted(results, key=lambda r: r["case"]["id"]), "many": many,
             "wall_passes_s": wall_passes, "wall_s": time.perf_counter() - t0}
 

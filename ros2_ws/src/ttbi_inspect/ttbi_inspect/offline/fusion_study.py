@@ -132,10 +132,27 @@ def study_pools(scale: float = 1.0) -> dict:
             "constant": pool_cases("trend-constant", TREND_PASSES, SEED + 3, constant_rssi)}
 
 
+def in_pool_order(pool: list, records: list) -> list:
+    """A pool's records (PassRecord, or an error's text) in the order of its cases; the errors last."""
+    order = {c["id"]: i for i, c in enumerate(pool)}
+    return sorted(records, key=lambda r: order.get(getattr(r, "label", ""), len(order)))
+
+
+def analyse_pool(name: str, records: list, model) -> dict:
+    """The many-pass result of one inspected pool (study_pools' ``name``; its records in pool
+    order, in_pool_order)."""
+    if name == "shallow":
+        return fused_sets(records, model, SETS, refine_first=2)
+    if name == "free":
+        return fused_sets(records, model, FREE_SETS)
+    if name == "growing":
+        return dict(trend_of(records, model),
+                    true_rate_m_per_day=(GROWTH_DEPTHS_M[1] - GROWTH_DEPTHS_M[0]) / (TREND_PASSES - 1))
+    if name == "constant":
+        return dict(trend_of(records, model), true_rate_m_per_day=0.0)
+    raise ValueError(f"analyse_pool: no pool {name!r}")
+
+
 def analyse(pools: dict, records: dict, model) -> dict:
     """The many-pass results from the inspected pools (records: name -> list of PassRecord or error)."""
-    return {"shallow": fused_sets(records["shallow"], model, SETS, refine_first=2),
-            "free": fused_sets(records["free"], model, FREE_SETS),
-            "growing": dict(trend_of(records["growing"], model),
-                            true_rate_m_per_day=(GROWTH_DEPTHS_M[1] - GROWTH_DEPTHS_M[0]) / (TREND_PASSES - 1)),
-            "constant": dict(trend_of(records["constant"], model), true_rate_m_per_day=0.0)}
+    return {name: analyse_pool(name, in_pool_order(pools[name], records[name]), model) for name in pools}
