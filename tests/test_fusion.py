@@ -45,7 +45,8 @@ def test_passes_likelihood_reduces_to_the_single_pass_one():
     rng = np.random.default_rng(3)
     depth, length = size.grids(MODEL)
     g = size.predicted_scales(MODEL, "cavity", 140.0, depth, length)
-    a, s = [0.4, 0.3], [0.02, 0.05]
+    bands = len(MODEL.sub_bands_hz)
+    a, s = [0.4, 0.3, 0.25][:bands], [0.02, 0.05, 0.08][:bands]
     one = size.negative_log_likelihood(MODEL, a, s, "cavity", 140.0, floor=0.2)
     saved = size.PASS_ERRORS
     try:
@@ -72,13 +73,14 @@ def test_passes_likelihood_reduces_to_the_single_pass_one():
 def _scales_of(depths_m, length_m, speeds_kmh, rng, common=0.1, per_pass=0.05, noise=0.02):
     """Sub-band scales of passes of one defect from the model's table, with a common error per band,
     a per-pass error and a measurement noise (what size.passes_negative_log_likelihood assumes)."""
-    e_common = rng.normal(0.0, common, 2)
+    bands = len(MODEL.sub_bands_hz)
+    e_common = rng.normal(0.0, common, bands)
     scales, sigmas = [], []
     for d, v in zip(depths_m, speeds_kmh):
         g = size.predicted_scales(MODEL, "cavity", v, np.array([d]), np.array([length_m]))[0, 0]
-        a = g * (1.0 + e_common) * (1.0 + rng.normal(0.0, per_pass, 2)) + rng.normal(0.0, noise, 2)
+        a = g * (1.0 + e_common) * (1.0 + rng.normal(0.0, per_pass, bands)) + rng.normal(0.0, noise, bands)
         scales.append(list(a))
-        sigmas.append([noise, noise])
+        sigmas.append([noise] * bands)
     return scales, sigmas
 
 

@@ -517,3 +517,54 @@ def test_estimate_message_of_a_refined_pass():
     assert np.isnan(none.pass_end_utc_s)                   # a message not made by the node: no pass time
     refused = estimate_message(None, 5, 0.0, "bag./ttbi/bridge/accel/*: got ['span_2_8']; at least 2 stations")
     assert refused.error.startswith("bag./ttbi/bridge/accel/*") and np.isnan(refused.score) and not refused.rssi_present
+
+
+@pytest.mark.physics
+@pytest.mark.parametrize("deck, kmh, length_m, depth_m, within", [
+    ("paper_base_140kmh_rssi_quarter", 76.8, 0.073, 0.133e-3, 1.5),
+    ("paper_calibrated_140kmh_rssi_quarter", 68.7, 0.109, 0.105e-3, 0.5),
+])
+def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, length_m, depth_m, within):
+    """The three-car train over a shallow cavity (two held-out passes whose depth came out 4.4 and
+    3.8 times too deep with the 30-90 and 90-225 Hz sub-bands alone, which a deep short cavity
+    matches too): the twin's own response to it, measured as the second stage measures a pass (the
+    scale on the template's response in each of the bundled model's sub-bands), read on the
+    model's response table: the truth in its 95 % range, the depth within 50 % of it on the
+    calibrated deck (measured 0.108 mm) and within 150 % on the light one (measured 0.29 mm: its
+    table's model error is calibrated at 0.20 against the calibrated deck's 0.15, which leaves more
+    of the ridge of equal response to deep short cavities)."""
+    from ttbi_inspect.estimator import locate, size
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+    nominal = cases.nominal_scenario(deck, 3)
+    model, _ = find_model(nominal)
+    base = twin_runs.variant(nominal, speed_kmh=kmh, start_m=-2.0)
+
+    def excess(rssi):
+        return twin_runs.run_accel(twin_runs.variant(base, rssi=[rssi]))
+
+    smooth = twin_runs.run_accel(base)
+    x = 8.0
+    defect = excess({"position_m": x, "length_m": length_m, "amplitude_m": -depth_m})
+    template = excess({"position_m": x, "length_m": model.template_length_m, "amplitude_m": -model.template_depth_m})
+    fs = 1.0 / float(np.median(np.diff(smooth.t_s)))
+    y = detect.bandpassed(defect.acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
+    d = detect.bandpassed(template.acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
+    a, _, _ = locate.band_scales(y, d, fs, 0.003, model.sub_bands_hz)
+    sigma = 0.02 * np.asarray(a)  # a low-noise pass: the table's floor dominates
+    post = size.estimate(model, a, sigma, "cavity", kmh)
+    print(f"{deck} {kmh} km/h {1e3 * depth_m:.3f} mm x {1e3 * length_m:.0f} mm: scales {np.round(a, 3)}, depth "
+          f"{1e3 * post.depth_m:.3f} mm {np.round(np.array(post.depth_range_m) * 1e3, 3)}, length {1e3 * post.length_m:.0f} mm")
+    assert len(model.sub_bands_hz) == 3
+    assert post.depth_m == pytest.approx(depth_m, rel=within)
+    assert post.depth_range_m[0] <= depth_m <= post.depth_range_m[1]
+
+
+def test_sub_bands_are_read_as_low_high_pairs_and_bad_ones_named():
+    from ttbi_common.scenario import ScenarioError
+    from ttbi_inspect.offline.build_model import main, parse_sub_bands
+    assert parse_sub_bands("30-90,90-225,225-450") == ((30.0, 90.0), (90.0, 225.0), (225.0, 450.0))
+    for bad in ("30-90,225", "90-30", "a-b", ""):
+        with pytest.raises(ScenarioError, match="--sub-bands"):
+            parse_sub_bands(bad)
+    assert main(["--resize", "model.json"]) == 2   # without --sub-bands and --output: refused, exit 2

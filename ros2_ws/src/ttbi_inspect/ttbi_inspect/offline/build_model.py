@@ -3,6 +3,8 @@ and the calibration, made on Dask and kept in the cache (docs/inspect.md, "Model
 
     python -m ttbi_inspect.offline.build_model [--scenario S] [--cars N] [--output MODEL.json]
                                                [--tuning-passes 40] [--workers N | --scheduler ADDR]
+    python -m ttbi_inspect.offline.build_model --resize MODEL.json --sub-bands LO-HI,... --output OUT.json
+                                               [--scenario S] [--cars N] [--tuning-passes 40]
 
 The steps, each on the scenario's smooth-rail variant (its train and bridge as the finder is told
 them):
@@ -15,6 +17,11 @@ them):
 3. the calibration (calibrate.py) of the position and size uncertainties from as many tuning
    passes with an RSSI, and of the train's kinematics from those and the exact bridge's
    defect-free ones.
+
+``--resize MODEL.json --sub-bands 30-90,90-225,225-450 --output OUT.json`` makes MODEL.json's
+size part again with other sub-bands (resize): the response table and the size calibration
+(scale_floor) from ``--tuning-passes`` tuning passes with an RSSI; its threshold and its position
+and kinematics calibration are kept (the sub-bands are read at the fitted position only).
 
 The template defect, the bands and the priors are the template model's (default the bundled one),
 the first stage's band moved above the bridge's second loaded frequency where that is higher
@@ -35,7 +42,7 @@ import time
 from ttbi_common.scenario import ScenarioError
 
 from ..estimator import twin_runs
-from ..model.finder_model import FinderModel, default_model, describe_scenario, load_model, scenario_key
+from ..model.finder_model import FinderModel, FinderModelError, default_model, describe_scenario, load_model, scenario_key
 from ..model.store import save_in_cache
 from . import calibrate, cases, response_table
 
@@ -183,6 +190,53 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
     return model
 
 
+def resize(model: FinderModel, scenario: dict, client, sub_bands_hz: tuple, passes: int = TUNING_PASSES,
+           progress=None) -> FinderModel:
+    """``model`` (made for ``scenario``) with the sub-bands ``sub_bands_hz`` (the first one's lower
+    edge raised as band_above_modes raises it): its response table made again and its size
+    calibration (calibrate.scale_floor_from) on ``passes`` tuning passes with an RSSI (the tuning
+    seed, as build's); the threshold and the position and kinematics calibration kept."""
+    say = progress or (lambda text: None)
+    nominal = copy.deepcopy(scenario)
+    model.check(nominal)
+    t0 = time.perf_counter()
+    _, sub = band_above_modes(dataclasses.replace(model, sub_bands_hz=tuple(sub_bands_hz)), nominal)
+    resized = dataclasses.replace(model, sub_bands_hz=sub)
+    say(f"response table in the sub-bands {[list(b) for b in sub]} Hz ...")
+    tables = response_table.make_tables(client, response_table.table_base_of(nominal), resized)
+    resized = dataclasses.replace(resized, tables=tables)
+    t_table = time.perf_counter() - t0
+    say(f"response table made ({t_table:.0f} s); size calibration from {passes} tuning passes with an RSSI ...")
+    defect = run_tuning(client, tuning_cases(nominal, passes, 0), resized, nominal, refine=True, progress=say)
+    floor, coverage = calibrate.scale_floor_from(defect, resized)
+    n_refined = len(calibrate.refined(defect))
+    provenance = dict(model.provenance)
+    provenance.update({
+        "tables": f"response_table.make_tables ({t_table:.0f} s), sub-bands {[list(b) for b in sub]} Hz: " + ", ".join(
+            f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
+            for kind, t in tables.items()),
+        "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined of {passes} tuning passes with an RSSI: "
+                       f"{floor}; true depth in its 95 % range {_pct(coverage.get('depth_in_range'))}, length "
+                       f"{_pct(coverage.get('length_in_range'))}, depth within 1 sigma "
+                       f"{_pct(coverage.get('depth_within_1_sigma'))}",
+        "resized": f"python -m ttbi_inspect.offline.build_model --resize: {time.perf_counter() - t0:.0f} s "
+                   f"({len(client.scheduler_info().get('workers', {}))} Dask workers); threshold, position and "
+                   f"kinematics calibration kept from the build above"})
+    return dataclasses.replace(resized, scale_floor=floor, provenance=provenance)
+
+
+def parse_sub_bands(text: str) -> tuple:
+    """'30-90,90-225' -> ((30.0, 90.0), (90.0, 225.0)); ScenarioError naming --sub-bands."""
+    try:
+        bands = tuple(tuple(float(v) for v in part.split("-")) for part in text.split(","))
+        if not bands or any(len(b) != 2 or not 0.0 < b[0] < b[1] for b in bands):
+            raise ValueError
+    except ValueError:
+        raise ScenarioError("--sub-bands", text, "bands LOW-HIGH in Hz separated by commas, 0 < LOW < HIGH, "
+                            "e.g. 30-90,90-225,225-450") from None
+    return bands
+
+
 def _pct(value) -> str:
     return "-" if value is None else f"{100 * value:.0f} %"
 
@@ -195,6 +249,8 @@ def main(argv=None) -> int:
     p.add_argument("--output", help="the model JSON to write (default: the cache, where the finder looks)")
     p.add_argument("--tuning-passes", type=int, default=TUNING_PASSES)
     p.add_argument("--tuning-output", help="write the tuning passes' cases and estimates to this JSON file")
+    p.add_argument("--resize", help="a model whose response table and size calibration are made again (resize)")
+    p.add_argument("--sub-bands", help="with --resize: the sub-bands, LOW-HIGH Hz separated by commas")
     p.add_argument("--workers", type=int)
     p.add_argument("--scheduler")
     args = p.parse_args(argv)
@@ -205,13 +261,20 @@ def main(argv=None) -> int:
         if args.cars is not None and not 1 <= args.cars <= 50:
             raise ScenarioError("--cars", args.cars, "a number of cars in 1..50")
         scenario = target_scenario(args.scenario, args.cars)
-        template = load_model(args.template) if args.template else default_model()
+        say = lambda text: print(f"build_model: {text}", file=sys.stderr, flush=True)  # noqa: E731
         tuning = []
-        with dask_client(args.scheduler, args.workers) as client:
-            model = build(scenario, client, template, args.tuning_passes,
-                          progress=lambda text: print(f"build_model: {text}", file=sys.stderr, flush=True),
-                          tuning_out=tuning)
-    except ScenarioError as exc:
+        if args.resize:
+            if not args.sub_bands or not args.output:
+                raise ScenarioError("--resize", args.resize, "given with --sub-bands and --output")
+            sub_bands = parse_sub_bands(args.sub_bands)
+            old_model = load_model(args.resize)
+            with dask_client(args.scheduler, args.workers) as client:
+                model = resize(old_model, scenario, client, sub_bands, args.tuning_passes, progress=say)
+        else:
+            template = load_model(args.template) if args.template else default_model()
+            with dask_client(args.scheduler, args.workers) as client:
+                model = build(scenario, client, template, args.tuning_passes, progress=say, tuning_out=tuning)
+    except (ScenarioError, FinderModelError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.tuning_output:

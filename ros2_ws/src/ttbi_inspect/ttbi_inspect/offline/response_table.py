@@ -53,6 +53,11 @@ REFERENCE_X_M = 5.0
 """Where on the span the table's defects are (m)."""
 FIT_HALF_WIDTH_S = 0.003
 """The shift search of the table's fits (s): the defect and the template are at the same place."""
+SCALE_MIN = 1e-3
+"""The least scale stored: in a sub-band where a defect's response has nothing (a 200 mm cavity at
+60 km/h above 225 Hz measured -0.03 to +0.01 on the template's) it is stored as SCALE_MIN, since
+the table is positive and read in log (size.py); against the scales measured on a pass, whose
+standard errors are 0.01 or more, that is nothing too."""
 
 
 def _sign(kind: str) -> float:
@@ -88,7 +93,8 @@ def make_tables(client, base: dict, model: FinderModel) -> dict:
     keys = [(v, k) for k in KINDS for v in GRIDS[k]["speeds_kmh"]]
     values = client.gather([client.submit(scales_at, base, model, v, k, pure=False) for v, k in keys])
     return {k: ResponseTable(tuple(GRIDS[k]["speeds_kmh"]), tuple(GRIDS[k]["lengths_m"]), tuple(GRIDS[k]["depths_m"]),
-                             np.array([values[keys.index((v, k))] for v in GRIDS[k]["speeds_kmh"]], dtype=float))
+                             np.maximum(np.array([values[keys.index((v, k))] for v in GRIDS[k]["speeds_kmh"]],
+                                                 dtype=float), SCALE_MIN))
             for k in KINDS}
 
 
