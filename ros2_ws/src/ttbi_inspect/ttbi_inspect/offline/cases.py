@@ -20,6 +20,7 @@ a tuning case.
 from __future__ import annotations
 
 import copy
+import json
 import time
 from functools import lru_cache
 
@@ -204,7 +205,6 @@ TOLD_KEYS = ("id", "prior", "category")
 
 def same_pass(case: dict) -> str:
     """A key equal for the cases that measure the same pass (they differ only in TOLD_KEYS)."""
-    import json
     return json.dumps({k: v for k, v in case.items() if k not in TOLD_KEYS}, sort_keys=True)
 
 
