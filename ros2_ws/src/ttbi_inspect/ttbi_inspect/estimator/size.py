@@ -20,9 +20,10 @@ The negative log-likelihood on the grid is kept with them (:class:`SizePosterior
 of several passes of one defect is combined with the table's error common to all of them
 (:func:`fused_negative_log_likelihood`).
 
-Where the length is not identified, the posterior says so by a wide interval: the two bands'
+Where the length is not identified, the posterior says so by a wide interval: the lower bands'
 scales fix the strike's size and only weakly its frequency content, so a short deep cavity and a
-longer shallower one can give the same response; a wheel of radius R follows a cavity only down
+longer shallower one can give the same response there (the bundled models' third band, 225-450
+Hz, tells them apart, with more model error: docs/inspect.md, "Limits"); a wheel of radius R follows a cavity only down
 to (l/2)^2 / (2 R) (and flies over a short one), so for short cavities the depth is bounded
 from below only.
 """

@@ -11,7 +11,7 @@ the defect-free pass S taken off and band-passed (detect.bandpassed): D(v, kind,
 template pass of the second stage (the model's template depth and length, of the same kind)
 gives D_T(v, kind) the same way. Stored is what the second stage measures on a pass: the
 least-squares scale of D(v, kind, l, d) on D_T(v, kind) at its best shift, in each of the model's
-sub-bands (the low band carries the strike's size, the high band its length: a cosine dip of
+sub-bands (the lowest carries the strike's size, the higher ones its length: a cosine dip of
 length l struck at speed v excites up to about v / l). The scale depends on the defect's depth
 and length through the wheel-rail contact (a wheel flies over a short deep cavity), not on where
 the defect is or which stations see it: for one pass the deck's response to the impact force is
