@@ -151,8 +151,3 @@ def analyse_pool(name: str, records: list, model) -> dict:
     if name == "constant":
         return dict(trend_of(records, model), true_rate_m_per_day=0.0)
     raise ValueError(f"analyse_pool: no pool {name!r}")
-
-
-def analyse(pools: dict, records: dict, model) -> dict:
-    """The many-pass results from the inspected pools (records: name -> list of PassRecord or error)."""
-    return {name: analyse_pool(name, in_pool_order(pools[name], records[name]), model) for name in pools}

@@ -48,7 +48,7 @@ def metrics(results: list) -> dict:
 
 
 def fusion_metrics(many: dict) -> dict:
-    """The many-pass part's figures (fusion_study.analyse's results)."""
+    """The many-pass part's figures (fusion_study.analyse_pool's results, by pool)."""
     shallow, free = many["shallow"], many["free"]
     found = [s["score"] > shallow["threshold"] for s in shallow["sets"]]
     alarms = [s["score"] > free["threshold"] for s in free["sets"]]
