@@ -96,6 +96,13 @@ def _finder_on(case: dict) -> tuple[dict, dict]:
     return result["kinematics"], result["estimate"]
 
 
+def _assert_within_the_aims(errors: dict) -> None:
+    """The finder's aims on a study case's kinematics errors (cases.kinematics_errors): the speed at
+    mid-pass within 0.3 %, the leading axle within 0.10 m."""
+    assert abs(errors["speed_error"]) < 0.003
+    assert abs(errors["x0_error_m"]) < 0.10
+
+
 def test_a_strong_rssi_does_not_move_the_train_by_a_sleeper():
     """A 1.4 mm x 121 mm bulge struck by a one-car train at 66 km/h on the calibrated deck, four
     stations, 0.041 m/s^2 noise: the kinematics fitted on the record without the RSSI's response
@@ -104,8 +111,7 @@ def test_a_strong_rssi_does_not_move_the_train_by_a_sleeper():
     errors, estimate = _finder_on(ONE_CAR_SLOW)
     print(f"speed {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
           f"bulge at {estimate['position_m']:.3f} m (true 6.683 m)")
-    assert abs(errors["speed_error"]) < 0.003
-    assert abs(errors["x0_error_m"]) < 0.10
+    _assert_within_the_aims(errors)
     assert estimate["rssi_present"] and estimate["kind"] == "bulge"
     assert estimate["position_m"] == pytest.approx(6.683, abs=0.05)
 
@@ -179,8 +185,7 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     errors, estimate = _finder_on(case)
     print(f"{case['id']} (before the mend: {before}): speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
           f"{errors['x0_error_m']:+.3f} m, RSSI at {estimate['position_m']:.3f} m (true {case['rssi']['position_m']} m)")
-    assert abs(errors["speed_error"]) < 0.003
-    assert abs(errors["x0_error_m"]) < 0.10
+    _assert_within_the_aims(errors)
     assert estimate["position_m"] == pytest.approx(case["rssi"]["position_m"], abs=0.05)
 
 
@@ -202,8 +207,7 @@ def test_a_braking_train_placed_far_off_keeps_the_strikes_speed():
     errors, estimate = _finder_on(BRAKING_THREE_CARS)
     print(f"speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
           f"{estimate['train']['acceleration_mps2']:+.2f} m/s2, bulge at {estimate['position_m']:.3f} m (true 2.589 m)")
-    assert abs(errors["speed_error"]) < 0.003
-    assert abs(errors["x0_error_m"]) < 0.10
+    _assert_within_the_aims(errors)
     assert estimate["train"]["acceleration_mps2"] == pytest.approx(-0.5, abs=0.05)
     assert estimate["position_m"] == pytest.approx(2.589, abs=0.05)
 
@@ -236,8 +240,7 @@ def test_the_first_search_spans_speed_changes():
     errors, estimate = _finder_on(BRAKING_THREE_CARS_DEEP)
     print(f"speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, "
           f"{estimate['train']['acceleration_mps2']:+.2f} m/s2, cavity at {estimate['position_m']:.3f} m (true 6.856 m)")
-    assert abs(errors["speed_error"]) < 0.003
-    assert abs(errors["x0_error_m"]) < 0.10
+    _assert_within_the_aims(errors)
     assert estimate["train"]["acceleration_mps2"] == pytest.approx(-0.5, abs=0.1)
     assert estimate["kind"] == "cavity" and estimate["position_m"] == pytest.approx(6.856, abs=0.05)
 

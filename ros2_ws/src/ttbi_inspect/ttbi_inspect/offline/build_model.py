@@ -174,15 +174,11 @@ def build(scenario: dict, client, template: FinderModel | None = None, passes: i
         "built": f"python -m ttbi_inspect.offline.build_model on {describe_scenario(nominal)}: {wall:.0f} s "
                  f"({len(client.scheduler_info().get('workers', {}))} Dask workers)",
         "template": f"template defect, bands and priors from {template.made_for}",
-        "tables": f"response_table.make_tables ({t_table:.0f} s): " + ", ".join(
-            f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
-            for kind, t in tables.items()),
+        "tables": _tables_text(tables, t_table),
         "threshold": threshold_text,
         "position_calibration": f"{n_refined} of {passes} tuning passes with an RSSI refined: k = {k}, f = {f:.4f} m "
                                 f"(the statistical interval alone held {_pct(stat_cover)})",
-        "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined tuning passes: {floor}; true depth in its "
-                       f"95 % range {_pct(coverage.get('depth_in_range'))}, length {_pct(coverage.get('length_in_range'))}, "
-                       f"depth within 1 sigma {_pct(coverage.get('depth_within_1_sigma'))}",
+        "scale_floor": _scale_floor_text(f"the {n_refined} refined tuning passes", floor, coverage),
         "kinematics_calibration": f"calibrate.kinematics_calibration on {kinematics.get('passes', 0)} tuning passes: "
                                   f"speed error p90 {100 * kinematics.get('speed_error_p90', float('nan')):.3f} %, "
                                   f"leading axle p90 {kinematics.get('x0_error_p90_m', float('nan')):.3f} m",
@@ -212,13 +208,9 @@ def resize(model: FinderModel, scenario: dict, client, sub_bands_hz: tuple, pass
     n_refined = len(calibrate.refined(defect))
     provenance = dict(model.provenance)
     provenance.update({
-        "tables": f"response_table.make_tables ({t_table:.0f} s), sub-bands {[list(b) for b in sub]} Hz: " + ", ".join(
-            f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
-            for kind, t in tables.items()),
-        "scale_floor": f"calibrate.scale_floor_from on the {n_refined} refined of {passes} tuning passes with an RSSI: "
-                       f"{floor}; true depth in its 95 % range {_pct(coverage.get('depth_in_range'))}, length "
-                       f"{_pct(coverage.get('length_in_range'))}, depth within 1 sigma "
-                       f"{_pct(coverage.get('depth_within_1_sigma'))}",
+        "tables": _tables_text(tables, t_table, sub),
+        "scale_floor": _scale_floor_text(f"the {n_refined} refined of {passes} tuning passes with an RSSI", floor,
+                                         coverage),
         "resized": f"python -m ttbi_inspect.offline.build_model --resize: {time.perf_counter() - t0:.0f} s "
                    f"({len(client.scheduler_info().get('workers', {}))} Dask workers); threshold, position and "
                    f"kinematics calibration kept from the build above"})
@@ -235,6 +227,21 @@ def parse_sub_bands(text: str) -> tuple:
         raise ScenarioError("--sub-bands", text, "bands LOW-HIGH in Hz separated by commas, 0 < LOW < HIGH, "
                             "e.g. 30-90,90-225,225-450") from None
     return bands
+
+
+def _tables_text(tables: dict, wall_s: float, sub_bands_hz: tuple | None = None) -> str:
+    """The provenance of response tables made in ``wall_s`` (s), their sub-bands named where given."""
+    bands = "" if sub_bands_hz is None else f", sub-bands {[list(b) for b in sub_bands_hz]} Hz"
+    return f"response_table.make_tables ({wall_s:.0f} s){bands}: " + ", ".join(
+        f"{kind} {len(t.speeds_kmh)} speeds x {len(t.lengths_m)} lengths x {len(t.depths_m)} depths"
+        for kind, t in tables.items())
+
+
+def _scale_floor_text(passes_text: str, floor: float, coverage: dict) -> str:
+    """The provenance of a scale floor calibrated on ``passes_text`` with its coverage."""
+    return (f"calibrate.scale_floor_from on {passes_text}: {floor}; true depth in its 95 % range "
+            f"{_pct(coverage.get('depth_in_range'))}, length {_pct(coverage.get('length_in_range'))}, "
+            f"depth within 1 sigma {_pct(coverage.get('depth_within_1_sigma'))}")
 
 
 def _pct(value) -> str:
