@@ -75,7 +75,7 @@ def _interpolators(model: FinderModel, kind: str) -> list:
     if key not in _INTERPOLATORS:
         t = model.table(kind)
         pts = (np.log(t.speeds_kmh), np.log(t.lengths_m), np.log(t.depths_m))
-        s = np.log(np.maximum(t.scale, 1e-6))
+        s = np.log(t.scale)  # positive: response_table.SCALE_MIN, FinderModel checks
         _INTERPOLATORS[key] = (model, [RegularGridInterpolator(pts, s[..., k]) for k in range(s.shape[-1])])
     return _INTERPOLATORS[key][1]
 
