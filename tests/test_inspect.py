@@ -560,6 +560,65 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     assert post.depth_range_m[0] <= depth_m <= post.depth_range_m[1]
 
 
+@pytest.mark.physics
+def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_the_depth():
+    """The limit of sizing a cavity from the deck (size.py, docs/inspect.md "Limits"): the three-car
+    train at 167 km/h over a 70 mm cavity on the calibrated deck, 0.75 and 1.5 mm deep, in real twin
+    runs on a smooth rail. The wheels lose contact over it (the leading wheel's force falls to 0 N
+    within 0.1 m of it) and land on its far flank, so the deck's response, measured as the second stage
+    measures a pass (the scale on the template's response in each sub-band of the bundled model), is
+    less than 1.25 times larger at twice the depth (measured 1.11 with one car); a bulge of the same
+    size, which the wheels climb, gives 1.4 times or more (measured 1.5-3.0). The model's table says
+    the same, and the posterior of the deep cavity's scales leaves its depth unresolved (a 95 % range
+    wider than a factor RESOLVED_RANGE_RATIO), the bulge's resolved and holding the truth."""
+    from ttbi_contact.runner.in_process import run_simulation
+    from ttbi_contact.runner.simulation import build_simulation
+    from ttbi_inspect.estimator import locate, size
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+    kmh, x, length = 167.0, 8.0, 0.070
+    nominal = cases.nominal_scenario("paper_calibrated_140kmh_rssi_quarter", 3)
+    model, _ = find_model(nominal)
+    base = twin_runs.variant(nominal, speed_kmh=kmh, start_m=-2.0)
+
+    def run(amplitude_m, rssi_length_m=length):
+        sim = build_simulation(twin_runs.variant(base, rssi=[{"position_m": x, "length_m": rssi_length_m,
+                                                              "amplitude_m": amplitude_m}]))
+        h = run_simulation(sim, None, write_bag=False).histories
+        return (np.asarray(h["bridge_acc_mps2"]), np.asarray(h["wheel_force_N"])[:, 0],
+                np.asarray(h["wheel_x_m"])[:, 0])
+
+    smooth = twin_runs.run_accel(base)
+    fs = 1.0 / float(np.median(np.diff(smooth.t_s)))
+    template, _, _ = run(-model.template_depth_m, model.template_length_m)
+    d = detect.bandpassed(template - smooth.acc_mps2, fs, model.band_hz)
+    scales, min_force = {}, {}
+    for kind, sign in (("cavity", -1.0), ("bulge", 1.0)):
+        for depth_m in (0.75e-3, 1.5e-3):
+            acc, force, wheel_x = run(sign * depth_m)
+            y = detect.bandpassed(acc - smooth.acc_mps2, fs, model.band_hz)
+            scales[kind, depth_m] = np.asarray(locate.band_scales(y, d, fs, 0.003, model.sub_bands_hz)[0])
+            min_force[kind, depth_m] = float(force[np.abs(wheel_x - x) < 0.1].min())
+    cavity = scales["cavity", 1.5e-3] / scales["cavity", 0.75e-3]
+    bulge = scales["bulge", 1.5e-3] / scales["bulge", 0.75e-3]
+    table = [size.predicted_scales(model, kind, kmh, np.array([1.5e-3]), np.array([length]))[0, 0]
+             / size.predicted_scales(model, kind, kmh, np.array([0.75e-3]), np.array([length]))[0, 0]
+             for kind in ("cavity", "bulge")]
+    print(f"twice the depth: cavity x{np.round(cavity, 3)}, bulge x{np.round(bulge, 3)}; table cavity "
+          f"x{np.round(table[0], 3)}, bulge x{np.round(table[1], 3)}; least wheel force {min_force}")
+    assert len(model.sub_bands_hz) == 3
+    assert min_force["cavity", 0.75e-3] == 0.0 and min_force["cavity", 1.5e-3] == 0.0
+    assert np.all(cavity > 1.0) and np.all(cavity < 1.25)
+    assert np.all(bulge > 1.4)
+    assert np.all(table[0] < 1.25) and np.all(table[1] > 1.4)
+    deep = size.estimate(model, scales["cavity", 1.5e-3], 0.02 * scales["cavity", 1.5e-3], "cavity", kmh)
+    high = size.estimate(model, scales["bulge", 1.5e-3], 0.02 * scales["bulge", 1.5e-3], "bulge", kmh)
+    print(f"cavity 1.5 mm: {1e3 * deep.depth_m:.2f} mm {np.round(np.array(deep.depth_range_m) * 1e3, 2)}; "
+          f"bulge 1.5 mm: {1e3 * high.depth_m:.2f} mm {np.round(np.array(high.depth_range_m) * 1e3, 2)}")
+    assert not deep.depth_resolved and deep.depth_range_m[0] <= 0.75e-3
+    assert high.depth_resolved and high.depth_range_m[0] <= 1.5e-3 <= high.depth_range_m[1]
+
+
 def test_sub_bands_are_read_as_low_high_pairs_and_bad_ones_named():
     from ttbi_common.scenario import ScenarioError
     from ttbi_inspect.offline.build_model import main, parse_sub_bands

@@ -113,7 +113,7 @@ def test_many_passes_rows_fused_and_trend(week):
     estimated from the signals), a cavity, its depth range holding the passes' true depths; the
     trend is fitted to the four passes over their three days, its rate within 3 sigma of the true
     0.067 mm/day (measured 0.012 +- 0.076 mm/day: a wheel follows a 60 mm cavity only about 1 mm
-    deep, and each pass's depth range spans 0.1-1.45 mm)."""
+    deep, and each pass's depth range spans 0.1-1.45 mm: marked unresolved)."""
     assert week["code"] == 0, week["stderr"]
     data = week["json"]
     assert set(data) >= {"passes", "fused", "trend"}
@@ -127,6 +127,7 @@ def test_many_passes_rows_fused_and_trend(week):
         assert row["train"]["estimated"] is True and row["speed_kmh"] == pytest.approx(speed, rel=0.01)
         assert row["score"] > row["threshold"] and row["train"]["score"] > 6.0
         assert row["depth_range_m"][0] <= row["depth_m"] <= row["depth_range_m"][1]
+        assert row["depth_resolved"] is False       # a 60 mm cavity the wheels fly over: its range is wide
     assert "the twin recognises" in rows["noise_only"]["refused"] and rows["noise_only"]["refused"].startswith("bag: got")
     assert "whole pass" in rows["cut_short"]["refused"]
     assert rows["cut_short"]["time_utc"] == "1970-01-01T00:00:00Z" and rows["cut_short"]["time_source"] == "starting_time"
@@ -169,6 +170,7 @@ def test_many_passes_report_files(week):
     assert f"{1000 * fused['depth_m']:.2f} mm deep" in report
     assert "mm/day" in report and ("growing" in report or "not shown to grow" in report)
     assert "| thu | 2026-12-04T08:00:00Z |" in report and "refused: bag: got" in report
+    assert report.count(" unresolved |") >= 4 and "marked unresolved" in report
     with open(folder / "passes.csv", newline="") as f:
         rows = {r["pass"]: r for r in csv.DictReader(f)}
     assert len(rows) == 6
@@ -177,6 +179,7 @@ def test_many_passes_report_files(week):
         assert float(rows[name]["position_m"]) == pytest.approx(by_name[name]["position_m"], abs=1e-4)
         assert float(rows[name]["depth_mm"]) == pytest.approx(1000 * by_name[name]["depth_m"], abs=1e-4)
         assert rows[name]["kind"] == "cavity" and rows[name]["refused"] == ""
+        assert rows[name]["depth_resolved"] == str(by_name[name]["depth_resolved"]).lower()
     assert rows["noise_only"]["refused"] == by_name["noise_only"]["refused"] and rows["noise_only"]["position_m"] == ""
     png = (folder / "trend.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .estimator.size import RESOLVED_RANGE_RATIO
 from .estimator.trend import DAY_S
 from .inspect_passes import BagPass, ManyPasses
 
@@ -27,7 +28,7 @@ COLUMNS = ("pass", "time (UTC)", "speed km/h", "train score", "detection score",
            "depth mm (95 %)", "length mm (95 %)")
 CSV_COLUMNS = ("pass", "bag", "time_utc", "time_source", "speed_kmh", "speed_estimated", "train_score",
                "detection_score", "rssi_present", "position_m", "position_sigma_m", "kind", "depth_mm",
-               "depth_min_mm", "depth_max_mm", "length_mm", "length_min_mm", "length_max_mm", "refused")
+               "depth_min_mm", "depth_max_mm", "depth_resolved", "length_mm", "length_min_mm", "length_max_mm", "refused")
 
 
 def _mm(value_m) -> str:
@@ -42,6 +43,14 @@ def _sized(value_m, range_m, digits: int) -> str:
     return f"{1000 * value_m:.{digits}f} ({1000 * lo:.{digits}f}-{1000 * hi:.{digits}f})"
 
 
+def _depth(size) -> str:
+    """The depth's cell: '0.85 (0.57-1.47)' in mm, ' unresolved' added where its range is wide
+    (size.RESOLVED_RANGE_RATIO), '-' where there is none."""
+    if size is None:
+        return "-"
+    return _sized(size.depth_m, size.depth_range_m, 2) + ("" if size.depth_resolved else " unresolved")
+
+
 def pass_cells(p: BagPass) -> list:
     """The table's cells of one pass (COLUMNS); a refused pass: its label, time and reason."""
     e = p.estimate
@@ -53,8 +62,7 @@ def pass_cells(p: BagPass) -> list:
     size = e.size
     return [p.label, p.time_text, speed, train_score, f"{e.detection.score:.1f}", position,
             e.kind or "-",
-            _sized(None if size is None else size.depth_m, None if size is None else size.depth_range_m, 2),
-            _sized(None if size is None else size.length_m, None if size is None else size.length_range_m, 0)]
+            _depth(size), _sized(None if size is None else size.length_m, None if size is None else size.length_range_m, 0)]
 
 
 def _text_table(header: tuple, rows: list) -> list:
@@ -87,7 +95,8 @@ def fused_words(result: ManyPasses) -> str:
     s = f.size
     return (f"{head} an RSSI (score {f.score:.1f} > threshold {f.threshold:g}): a {f.kind} at "
             f"x = {f.position_m:.3f} m +- {f.position_sigma_m:.3f} m, {1000 * s.depth_m:.2f} mm deep "
-            f"(95 % range {1000 * s.depth_range_m[0]:.2f}-{1000 * s.depth_range_m[1]:.2f} mm), "
+            f"(95 % range {1000 * s.depth_range_m[0]:.2f}-{1000 * s.depth_range_m[1]:.2f} mm"
+            f"{'' if s.depth_resolved else ': unresolved'}), "
             f"{1000 * s.length_m:.0f} mm long ({1000 * s.length_range_m[0]:.0f}-{1000 * s.length_range_m[1]:.0f} mm)")
 
 
@@ -97,7 +106,7 @@ AT_FUSED_COLUMNS = ("pass", "time (UTC)", "speed km/h", "position m", "depth mm 
 def at_fused_cells(result: ManyPasses) -> list:
     times = {p.label: p.time_text for p in result.passes}
     return [[q.label, times.get(q.label, "-"), f"{q.speed_kmh:.1f}", f"{q.refinement.x_m:.3f}",
-             _sized(q.size.depth_m, q.size.depth_range_m, 2), _sized(q.size.length_m, q.size.length_range_m, 0)]
+             _depth(q.size), _sized(q.size.length_m, q.size.length_range_m, 0)]
             for q in result.fused.at_fused]
 
 
@@ -152,7 +161,8 @@ def csv_row(p: BagPass) -> dict:
                     "kind": e.kind or ""})
         if size is not None:
             row.update({"depth_mm": f"{1000 * size.depth_m:.4f}", "depth_min_mm": f"{1000 * size.depth_range_m[0]:.4f}",
-                        "depth_max_mm": f"{1000 * size.depth_range_m[1]:.4f}", "length_mm": f"{1000 * size.length_m:.2f}",
+                        "depth_max_mm": f"{1000 * size.depth_range_m[1]:.4f}",
+                        "depth_resolved": str(size.depth_resolved).lower(), "length_mm": f"{1000 * size.length_m:.2f}",
                         "length_min_mm": f"{1000 * size.length_range_m[0]:.2f}",
                         "length_max_mm": f"{1000 * size.length_range_m[1]:.2f}"})
     return row
@@ -213,7 +223,9 @@ def write_report(folder: Path, result: ManyPasses, context: str) -> list:
                                        else [p.label, p.time_text, f"refused: {p.refused}"] for p in result.passes])
     lines += ["", "Speed: estimated from the deck accelerations, or given (--train-given); train score: the "
               "kinematics fit's score; detection score: the first stage's, against the threshold below; depth "
-              "and length: medians with their 2.5-97.5 % ranges.", "", "## Verdict", ""]
+              "and length: medians with the shortest ranges holding 95 %; a depth whose range spans more than "
+              f"a factor {RESOLVED_RANGE_RATIO:g} is marked unresolved (a cavity the wheel flies over gives nearly "
+              "the same response at any greater depth: its depth is bounded from below only).", "", "## Verdict", ""]
     if result.fused is not None:
         lines += [fused_words(result) + ".", ""]
         if have_depths:

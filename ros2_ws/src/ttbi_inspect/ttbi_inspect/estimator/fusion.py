@@ -85,7 +85,7 @@ class PassAtFused:
         return {"pass": self.label, "time_s": self.time_s, "speed_kmh": round(self.speed_kmh, 3), "agrees": self.agrees,
                 "position_m": r.x_m, "position_sigma_m": r.x_sigma_m, "kind": r.kind,
                 "depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
-                "length_m": s.length_m, "length_range_m": list(s.length_range_m),
+                "depth_resolved": s.depth_resolved, "length_m": s.length_m, "length_range_m": list(s.length_range_m),
                 "band_scales": list(r.band_scales), "band_sigmas": list(r.band_sigmas)}
 
 
@@ -119,12 +119,13 @@ class FusedEstimate:
         out = {"passes_fused": len(self.passes), "rssi_present": self.rssi_present, "score": round(self.score, 3),
                "threshold": self.threshold, "first_stage_position_m": self.first_stage_x_m,
                "position_m": self.position_m, "position_sigma_m": self.position_sigma_m, "kind": self.kind,
-               "depth_m": None, "depth_sigma_m": None, "depth_range_m": None, "length_m": None,
-               "length_range_m": None}
+               "depth_m": None, "depth_sigma_m": None, "depth_range_m": None, "depth_resolved": None,
+               "length_m": None, "length_range_m": None}
         if self.size is not None:
             s = self.size
             out.update({"depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
-                        "length_m": s.length_m, "length_range_m": list(s.length_range_m)})
+                        "depth_resolved": s.depth_resolved, "length_m": s.length_m,
+                        "length_range_m": list(s.length_range_m)})
         out["per_pass_at_fused_position"] = [p.to_json() for p in self.at_fused]
         return out
 

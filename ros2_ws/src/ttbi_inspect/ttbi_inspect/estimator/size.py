@@ -25,7 +25,12 @@ scales fix the strike's size and only weakly its frequency content, so a short d
 longer shallower one can give the same response there (the bundled models' third band, 225-450
 Hz, tells them apart, with more model error: docs/inspect.md, "Limits"); a wheel of radius R follows a cavity only down
 to (l/2)^2 / (2 R) (and flies over a short one), so for short cavities the depth is bounded
-from below only.
+from below only. Deeper still, the wheel does not follow a cavity at all: at speed it loses contact
+and flies over it, landing on the far flank with an impulse that hardly grows with the depth (twin
+runs, three cars at 167 km/h over a 70 mm cavity on the calibrated deck: the deck's response in every
+sub-band 1.1 times larger at 1.5 mm than at 0.75 mm, a bulge's 1.5-3 times; docs/inspect.md,
+"Limits"). No estimator of the deck's accelerations tells such depths apart, and the posterior says
+so by a wide range: ``depth_resolved`` marks the estimates whose 95 % range is narrow.
 """
 
 from __future__ import annotations
@@ -40,6 +45,17 @@ from ..model.finder_model import FinderModel
 DEPTH_POINTS = 57
 LENGTH_POINTS = 73
 """The posterior's grid: this many depths and lengths, evenly spaced over the priors."""
+
+
+RESOLVED_RANGE_RATIO = 2.0
+"""A depth counts as resolved where the upper end of its 95 % range is at most this many times its
+lower end (about +-20 % at one sigma); a wider range is what the signals leave open (module doc)."""
+
+
+def depth_is_resolved(depth_range_m) -> bool:
+    """Whether a depth's 95 % range (low, high) spans at most RESOLVED_RANGE_RATIO."""
+    low, high = depth_range_m
+    return bool(high <= RESOLVED_RANGE_RATIO * low)
 
 
 @dataclass
@@ -57,6 +73,11 @@ class SizePosterior:
     length_grid_m: np.ndarray
     nll: np.ndarray
     p: np.ndarray
+
+    @property
+    def depth_resolved(self) -> bool:
+        """Whether the depth's 95 % range spans at most RESOLVED_RANGE_RATIO (upper over lower end)."""
+        return depth_is_resolved(self.depth_range_m)
 
 
 def grids(model: FinderModel) -> tuple:

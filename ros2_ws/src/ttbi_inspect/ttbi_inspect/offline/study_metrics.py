@@ -2,13 +2,16 @@
 
 Every figure is over the category's cases that the finder answered (a refused pass counts in
 ``refused``); a figure without cases is None. Errors: position (m) of the detected defects, depth
-(% of the true depth) of those sized, the speed's relative error at mid-pass and the leading axle's
+(% of the true depth) of those sized, over all of them and over those whose depth the finder
+calls resolved (size.RESOLVED_RANGE_RATIO: a narrow 95 % range), the speed's relative error at mid-pass and the leading axle's
 error at t = 0 (m) of every pass whose kinematics were estimated (cases.kinematics_errors).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from ..estimator import size
 
 
 def _pct(values, p):
@@ -35,13 +38,19 @@ def metrics(results: list) -> dict:
     speed = np.array([abs(k["speed_error"]) for k in kin])
     x0 = np.array([abs(k["x0_error_m"]) for k in kin])
     dep_pct = 100.0 * np.abs(dep - true_d) / np.maximum(true_d, 1e-12)
+    resolved = np.array([size.depth_is_resolved(r) for r in dr], dtype=bool)
+    in_range = (true_d >= dr[:, 0]) & (true_d <= dr[:, 1])
     return {"cases": len(results), "refused": len(results) - len(answered),
             "defect_cases": len(d), "detected": len(hit), "detection_rate": len(hit) / len(d) if d else None,
-            "defect_free_cases": len(f), "false_alarms": sum(r["estimate"]["rssi_present"] for r in f),
+            "sized": len(sized), "defect_free_cases": len(f), "false_alarms": sum(r["estimate"]["rssi_present"] for r in f),
             "position_error_median_m": _pct(pos, 50), "position_error_p90_m": _pct(pos, 90),
             "position_error_max_m": float(pos.max()) if pos.size else None,
             "depth_error_median_pct": _pct(dep_pct, 50), "depth_error_p90_pct": _pct(dep_pct, 90),
-            "depth_in_range": _share((true_d >= dr[:, 0]) & (true_d <= dr[:, 1])),
+            "depth_in_range": _share(in_range),
+            "depth_resolved_share": _share(resolved), "depth_resolved_error_median_pct": _pct(dep_pct[resolved], 50),
+            "depth_resolved_error_p90_pct": _pct(dep_pct[resolved], 90),
+            "depth_resolved_in_range": _share(in_range[resolved]),
+            "depth_unresolved_above_lower_end": _share(true_d[~resolved] >= dr[~resolved, 0]),
             "kind_correct": _share(kind),
             "speed_error_p90_pct": None if not speed.size else 100.0 * _pct(speed, 90),
             "x0_error_p90_m": _pct(x0, 90), "x0_error_max_m": float(x0.max()) if x0.size else None}

@@ -8,6 +8,9 @@ import numpy as np
 
 from ttbi_common.machine import describe_machine
 
+from ..estimator import size
+from ..estimator.size import RESOLVED_RANGE_RATIO
+
 
 def _f(v, digits=3, scale=1.0):
     return "-" if v is None else f"{scale * v:.{digits}f}"
@@ -17,16 +20,30 @@ def _pct(v):
     return "-" if v is None else f"{100 * v:.0f} %"
 
 
+def _resolved(m: dict) -> str:
+    """'5 of 16, 9 / 18 %, 100 %': the sized defects whose depth is resolved, their depth error and
+    how many hold the truth in their range."""
+    share = m.get("depth_resolved_share")
+    if share is None:
+        return "-"
+    n = round(share * m["sized"])
+    if n == 0:
+        return f"0 of {m['sized']}"
+    return (f"{n} of {m['sized']}, {_f(m['depth_resolved_error_median_pct'], 0)} / "
+            f"{_f(m['depth_resolved_error_p90_pct'], 0)} %, {_pct(m['depth_resolved_in_range'])}")
+
+
 def category_table(figures: dict) -> list:
     rows = ["| category | passes (defect / free) | refused | detected | false alarms | position error median / p90 / max (m) "
-            "| depth error median / p90 | true depth in its 95 % range | kind right | speed error p90 (mid-pass) "
-            "| leading axle error p90 / max (m) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+            "| depth error median / p90 | true depth in its 95 % range | depth resolved: share, error median / p90, "
+            "in range | kind right | speed error p90 (mid-pass) "
+            "| leading axle error p90 / max (m) |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, m in figures["categories"].items():
         det = "-" if m["detection_rate"] is None else f"{m['detected']} ({100 * m['detection_rate']:.0f} %)"
         rows.append(f"| {name} | {m['defect_cases']} / {m['defect_free_cases']} | {m['refused']} | {det} "
                     f"| {m['false_alarms']} | {_f(m['position_error_median_m'])} / {_f(m['position_error_p90_m'])} / "
                     f"{_f(m['position_error_max_m'])} | {_f(m['depth_error_median_pct'], 0)} / "
-                    f"{_f(m['depth_error_p90_pct'], 0)} % | {_pct(m['depth_in_range'])} | {_pct(m['kind_correct'])} "
+                    f"{_f(m['depth_error_p90_pct'], 0)} % | {_pct(m['depth_in_range'])} | {_resolved(m)} | {_pct(m['kind_correct'])} "
                     f"| {_f(m['speed_error_p90_pct'], 3)} % | {_f(m['x0_error_p90_m'])} / {_f(m['x0_error_max_m'])} |")
     return rows
 
@@ -55,7 +72,9 @@ def write(out: Path, meta: dict, figures: dict, run: dict, cats: list) -> None:
              "Every pass is a twin run the finder never saw (seeds of their own), with sensor noise of 0.005-0.05 "
              "m/s² and a long-wave rail profile the finder does not know; each is inspected with the finder "
              "model made for its train and bridge. Position errors are of the detected defects; depth errors "
-             "of those sized; the speed's error at mid-pass and the leading axle's at t = 0 over every pass.", "",
+             "of those sized, and of those whose depth the finder calls resolved (its 95 % range within a "
+             f"factor {RESOLVED_RANGE_RATIO:g}: a cavity the wheel flies over is not, its depth bounded from "
+             "below only); the speed's error at mid-pass and the leading axle's at t = 0 over every pass.", "",
              "## Single passes", ""] + category_table(figures) + [""]
     if figures.get("many"):
         lines += ["## Many passes", "", "The calibrated deck with one car, all seven 1/8-point stations (one "
@@ -93,14 +112,16 @@ def plots(out: Path, run: dict, cats: list) -> None:
             x = np.array([abs(r["case"]["rssi"]["amplitude_m"]) for r in sel]) * 1e3
             y = np.array([r["estimate"]["depth_m"] for r in sel]) * 1e3
             rng = np.array([r["estimate"]["depth_range_m"] for r in sel]).reshape(-1, 2) * 1e3
-            if sel:
-                ax.errorbar(x, y, yerr=[y - rng[:, 0], rng[:, 1] - y], fmt="o", ms=3, lw=0.5, label=cat.name,
-                            color=f"C{k}")
+            resolved = np.array([size.depth_is_resolved(r) for r in rng], dtype=bool)
+            for keep, face, label in ((resolved, f"C{k}", cat.name), (~resolved, "none", None)):
+                if keep.any():
+                    ax.errorbar(x[keep], y[keep], yerr=[y[keep] - rng[keep, 0], rng[keep, 1] - y[keep]], fmt="o",
+                                ms=3, lw=0.5, label=label, color=f"C{k}", mfc=face)
         ax.plot([0, 1.5], [0, 1.5], "k--", lw=0.8)
         ax.set_xlabel("true depth (mm)")
         ax.set_title(f"{cars} car{'s' if cars > 1 else ''}")
         ax.legend(fontsize=6)
-    axes[0].set_ylabel("estimated depth (mm), 95 % range")
+    axes[0].set_ylabel("estimated depth (mm), 95 % range; open: unresolved")
     fig.tight_layout()
     fig.savefig(out / "depth.png", dpi=110)
     plt.close(fig)
