@@ -275,10 +275,10 @@ def test_a_bridge_softer_than_its_model_does_not_move_the_train_by_a_sleeper():
     """A defect-free one-car pass of a study draw at 157.3 km/h over the calibrated deck with E 5.3 %
     below the model and density 2.8 % above (its frequencies 4 % low), the speed told 1.7 % off.
     Against the bridge as modelled the low band's correlation peaks 0.52 m behind and the high band's
-    at the truth, and their sum one sleeper spacing behind (measured -0.63 m; the bands disagree:
-    kinematics.bands_disagree); the finder, finding no strong RSSI, fits again against the bridge 6 %
-    softer and stiffer and keeps the fit whose bands agree (measured -0.015 m, softer)."""
-    from ttbi_inspect.estimator.kinematics import BRIDGE_STIFFNESS_FACTORS
+    at the truth, and their sum one sleeper spacing behind (measured -0.63 m: kinematics.band_offset_m
+    -0.61 m); the finder, finding no strong RSSI, fits again against the bridge 6 % softer, as a fit
+    behind the sleeper ringing's own start says (measured -0.015 m)."""
+    from ttbi_inspect.estimator.kinematics import BRIDGE_STIFFNESS_FACTORS, DISAGREE_SPACINGS
     from ttbi_inspect.offline import cases
 
     case = SOFT_BRIDGE_ONE_CAR
@@ -286,11 +286,11 @@ def test_a_bridge_softer_than_its_model_does_not_move_the_train_by_a_sleeper():
     meas = cases.measure(case, nominal)
     as_modelled = estimate_kinematics(meas, nominal, cases.prior_kinematics(case, nominal))
     errors, estimate = _finder_on(case)
-    print(f"as modelled: leading axle {as_modelled.x0_m - case['start_m']:+.3f} m, bands disagree "
-          f"{as_modelled.bands_disagree}; the finder: speed {100 * errors['speed_error']:+.3f} %, leading axle "
+    print(f"as modelled: leading axle {as_modelled.x0_m - case['start_m']:+.3f} m, band offset "
+          f"{as_modelled.band_offset_m:+.3f} m; the finder: speed {100 * errors['speed_error']:+.3f} %, leading axle "
           f"{errors['x0_error_m']:+.3f} m; {estimate['train']['note']}")
-    assert as_modelled.bands_disagree
+    assert as_modelled.band_offset_m < -DISAGREE_SPACINGS * 0.6                        # behind: softer
     assert as_modelled.x0_m - case["start_m"] == pytest.approx(-0.6, abs=0.1)          # a sleeper spacing behind
     _assert_within_the_aims(errors)
-    assert f"kept times {BRIDGE_STIFFNESS_FACTORS[0]:g}" in estimate["train"]["note"]
+    assert f"stiffness times {BRIDGE_STIFFNESS_FACTORS[0]:g}" in estimate["train"]["note"]
     assert not estimate["rssi_present"]
