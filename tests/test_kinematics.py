@@ -261,36 +261,3 @@ def test_a_speed_change_is_kept_only_where_it_beats_the_best_constant_speed():
     assert train.acceleration_mps2 == 0.0
     assert train.speed_mps * 3.6 == pytest.approx(case["speed_kmh"], rel=0.003)
     assert abs(train.x0_m - case["start_m"]) < 0.10
-
-
-SOFT_BRIDGE_ONE_CAR = {"id": "soft-bridge-one-car", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
-                       "speed_kmh": 157.3, "start_m": -1.502, "profile": {"psd": "fra_class_4", "seed": 417630804,
-                                                                          "wavelength_range_m": [3.0, 50.0]},
-                       "stations": [2, 3, 5, 6], "noise_mps2": 0.03, "noise_seed": 1979689083, "rssi": None,
-                       "bridge_off": {"E": 0.9468, "density": 1.0278, "damping_ratio": 0.0179},
-                       "acceleration_mps2": 0.0, "prior": 0.017}
-
-
-def test_a_bridge_softer_than_its_model_does_not_move_the_train_by_a_sleeper():
-    """A defect-free one-car pass of a study draw at 157.3 km/h over the calibrated deck with E 5.3 %
-    below the model and density 2.8 % above (its frequencies 4 % low), the speed told 1.7 % off.
-    Against the bridge as modelled the low band's correlation peaks 0.52 m behind and the high band's
-    at the truth, and their sum one sleeper spacing behind (measured -0.63 m: kinematics.band_offset_m
-    -0.61 m); the finder, finding no strong RSSI, fits again against the bridge 6 % softer, as a fit
-    behind the sleeper ringing's own start says (measured -0.015 m)."""
-    from ttbi_inspect.estimator.kinematics import BRIDGE_STIFFNESS_FACTORS, DISAGREE_SPACINGS
-    from ttbi_inspect.offline import cases
-
-    case = SOFT_BRIDGE_ONE_CAR
-    nominal = cases.nominal_scenario(case["deck"], case["cars"])
-    meas = cases.measure(case, nominal)
-    as_modelled = estimate_kinematics(meas, nominal, cases.prior_kinematics(case, nominal))
-    errors, estimate = _finder_on(case)
-    print(f"as modelled: leading axle {as_modelled.x0_m - case['start_m']:+.3f} m, band offset "
-          f"{as_modelled.band_offset_m:+.3f} m; the finder: speed {100 * errors['speed_error']:+.3f} %, leading axle "
-          f"{errors['x0_error_m']:+.3f} m; {estimate['train']['note']}")
-    assert as_modelled.band_offset_m < -DISAGREE_SPACINGS * 0.6                        # behind: softer
-    assert as_modelled.x0_m - case["start_m"] == pytest.approx(-0.6, abs=0.1)          # a sleeper spacing behind
-    _assert_within_the_aims(errors)
-    assert f"stiffness times {BRIDGE_STIFFNESS_FACTORS[0]:g}" in estimate["train"]["note"]
-    assert not estimate["rssi_present"]

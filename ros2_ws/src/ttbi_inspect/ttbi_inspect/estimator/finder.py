@@ -10,11 +10,7 @@ positions are estimated from the deck accelerations first (kinematics.estimate_k
 ``train`` of None: from nothing but the train's layout). Then the twin's defect-free pass of that
 train is taken off the measurement (its deck ringing at sleeper passing scored up to 20 on
 defect-free tuning passes at 100 km/h and low noise, 3.5-5 once taken off); then the first stage
-(detect.py) and, where it finds an RSSI, the second (locate.py) and the size (size.py). Where the
-first stage finds no strong RSSI and the kinematics' two bands disagree by a sleeper spacing or
-more, the kinematics are fitted again against the bridge a few per cent softer or stiffer, as the
-way they disagree says (kinematics.BRIDGE_STIFFNESS_FACTORS: a bridge off its model), and the
-first stage run again with them. Without a
+(detect.py) and, where it finds an RSSI, the second (locate.py) and the size (size.py). Without a
 bridge model only the first stage runs, on the raw accelerations, with ``train`` as given; so it
 does with ``train_given`` (an axle counter's times, not a prior).
 
@@ -34,7 +30,7 @@ from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, size, twin_runs
-from .kinematics import (BRIDGE_STIFFNESS_FACTORS, DISAGREE_SPACINGS, LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
+from .kinematics import (LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
                          scenario_kinematics, sleeper_spacing_m)
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
@@ -307,13 +303,6 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     smooth, det = _stages_one(model, meas, train, span_m, base, run)
     if estimate and det.score >= STRIKES_MIN_SCORE:
         train = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det)
-        smooth, det = _stages_one(model, meas, train, span_m, base, run)
-    elif estimate and abs(train.band_offset_m) > DISAGREE_SPACINGS * sleeper_spacing_m(base):
-        # no strong RSSI, and the kinematics' bands a sleeper spacing apart: the bridge a little off its model
-        refit = estimate_kinematics(meas, base, prior, run, bridge_factors=BRIDGE_STIFFNESS_FACTORS)
-        refit.twin_runs += train.twin_runs
-        train = refit
-        check_whole_pass(meas, train, span_m)
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
     train = calibrated(train, model)
     est = PassEstimate(meas.stations, meas.sample_rate_hz, train, float(span_m), smooth is not None, det,

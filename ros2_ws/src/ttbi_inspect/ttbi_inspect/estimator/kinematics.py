@@ -112,30 +112,6 @@ FINE_ACCELERATION_STEP_MPS2 = 0.01
 FINE_RIDGE_HALF_WIDTH = 0.0005
 """The last search: accelerations +-RIDGE_ACCELERATION_STEP_MPS2 about the ridge's best in these
 steps, speeds +-FINE_RIDGE_HALF_WIDTH about the ridge in steps of FINE_STEP."""
-BRIDGE_STIFFNESS_FACTORS = (0.94, 1.06)
-"""The bridge's Young's and shear moduli times the first (softer: its frequencies about 3 % lower)
-or the second (stiffer) where a fit's two bands disagree (band_offset_m: the high band's own best
-start more than DISAGREE_SPACINGS sleeper spacings from the fit's) and fit_kinematics is asked to
-try (``bridge_factors``; finder.py does where no strong RSSI is in the record: its strikes, which
-the twin's defect-free pass does not have, make the bands disagree too). The forced response below
-the sleeper bands is the deck's modes ringing as the axles go over it; a bridge a few per cent off
-its model rings a little later (softer) or sooner (stiffer) and moves the low band's correlation
-peak by up to a sleeper spacing, where the sleeper ringing, which the deck's modes do not time,
-still peaks near the true start. So the fit lands behind the high band's own start where the
-bridge is softer than its model and ahead where it is stiffer, and it is made again against the
-bridge softened or stiffened accordingly, and kept (a one-car pass on the calibrated deck with E
-5.3 % below the model: the low band peaked 0.52 m behind, the high band at the truth, their sum a
-sleeper spacing behind; against the true bridge all three at the truth). Neither the score nor the
-bands' agreement chooses the bridge: against the bridge as modelled the sum at the wrong start
-scored above the true bridge's at the true start on one pass, and on another the wrong way's bands
-agreed at the wrong start. Of seven passes of two study draws (one car on the calibrated deck, its
-frequencies 2-4 % off the model's) whose bands were a sleeper spacing apart, six were put right
-this way, and one whose fit was right (its high band a sleeper off) was put a sleeper wrong; with
-the bridge as modelled the bands agreed on every defect-free pass looked at (seven), and nothing
-changes there."""
-DISAGREE_SPACINGS = 0.5
-"""The bands disagree where the high band's own best start is more than this many sleeper spacings
-from the fit's."""
 REFERENCE_LEAD_M = 10.0
 """The twin's reference pass starts this far before the measured one is thought to (m)."""
 REFERENCE_SPEED_STEP = 0.002
@@ -166,7 +142,6 @@ class TrainKinematics:
     twin_runs: int = 0
     note: str = ""
     prior: dict = field(default_factory=dict)
-    band_offset_m: float = 0.0            # the start less the sleeper ringing's own best start (m)
 
     @property
     def axle_x0_m(self) -> np.ndarray:
@@ -503,23 +478,6 @@ def _search(meas, prepared: _Prepared, pairs):
     return corr, v, a, x0, (c_low, c_high), prepared.bands
 
 
-def band_offset_m(meas, prepared: _Prepared, v: float, a: float, x0: float) -> float:
-    """The fit's start x0 less the high band's own best start at (v, a) (m; among the starts that
-    hold the whole pass; 0 where none does)."""
-    t_ref, r_high, _ = prepared.ref
-    tt = meas.t_s - meas.t_s[0]
-    fs = 1.0 / float(np.median(np.diff(meas.t_s)))
-    tau = np.arange(-tt.size + 1, tt.size) / fs
-    s = (prepared.x_centre - prepared.x_ref + v * tt + 0.5 * a * tt * tt) / prepared.v_ref
-    c_high = _Correlator(prepared.m_bands[0], r_high, prepared.dropped[0]).normalised_correlation(s, t_ref)
-    x0_lags = _start_at_lag(prepared.x_centre, v, a, tau)[0]
-    x0_min, x0_max = prepared.whole_pass(v, a)
-    allowed = (x0_lags >= x0_min) & (x0_lags <= x0_max)
-    if not allowed.any():
-        return 0.0
-    return float(x0 - x0_lags[allowed][int(np.argmax(c_high[allowed]))])
-
-
 def mid_pass_time_s(span_m: float, x0_m: float, axle_offsets_m, speed_mps: float, duration_s: float) -> float:
     """When the middle of the train is at midspan (s from the record's start, within it), for a
     train at constant speed: where the record's information on the speed is centred."""
@@ -571,13 +529,11 @@ def estimate_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | 
                         run=twin_runs.run_accel, accelerations: bool = True,
                         keep: tuple | None = None, half_width: float | None = None,
                         x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
-                        min_score: float = MIN_SCORE, speed_held_at_s: float | None = None,
-                        bridge_factors: tuple = ()) -> TrainKinematics:
+                        min_score: float = MIN_SCORE, speed_held_at_s: float | None = None) -> TrainKinematics:
     """:func:`fit_kinematics`, made once more from the start found where a fit that keeps the
     prior's speed with a speed change found it far from the prior's (RECENTRE_M)."""
     options = dict(run=run, accelerations=accelerations, keep=keep, half_width=half_width, x0_window_m=x0_window_m,
-                   held_acceleration_mps2=held_acceleration_mps2, min_score=min_score, speed_held_at_s=speed_held_at_s,
-                   bridge_factors=bridge_factors)
+                   held_acceleration_mps2=held_acceleration_mps2, min_score=min_score, speed_held_at_s=speed_held_at_s)
     train = fit_kinematics(meas, base, prior, **options)
     if half_width == 0.0 and prior is not None and train.acceleration_mps2 != 0.0 and \
             abs(train.x0_m - min(prior.x0_m, 0.0)) > RECENTRE_M:
@@ -591,8 +547,7 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
                    run=twin_runs.run_accel, accelerations: bool = True,
                    keep: tuple | None = None, half_width: float | None = None,
                    x0_window_m: tuple | None = None, held_acceleration_mps2: float | None = None,
-                   min_score: float = MIN_SCORE, speed_held_at_s: float | None = None,
-                   bridge_factors: tuple = ()) -> TrainKinematics:
+                   min_score: float = MIN_SCORE, speed_held_at_s: float | None = None) -> TrainKinematics:
     """The train's speed, speed change and axle positions from the deck accelerations (module
     doc). ``base``: the scenario of the train, track and bridge (its sleeper spacing, the twin's
     model); ``prior``: a speed and start to start the search from (the scenario's or the command
@@ -607,10 +562,8 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
     the speed change held at this value (m/s^2), not fitted; ``min_score``: the least score of a
     recognised pass (a refit of a pass already recognised: 0); ``speed_held_at_s``: with
     half_width 0, the time (s from the record's start) at which the prior's speed is kept as the
-    speed change is fitted (default mid-pass; finder.py: when the RSSI's strikes come);
-    ``bridge_factors``: (softer, stiffer) factors on the bridge's stiffness to fit against where
-    the last fit's bands disagree (BRIDGE_STIFFNESS_FACTORS; default none). ScenarioError when no
-    pass is recognised."""
+    speed change is fitted (default mid-pass; finder.py: when the RSSI's strikes come). ScenarioError
+    when no pass is recognised."""
     keep = tuple((np.ones(meas.t_s.size) if k is None else np.asarray(k, dtype=float))[:, None]
                  for k in (keep or (None, None)))
     sleeper_m = sleeper_spacing_m(base)
@@ -646,15 +599,15 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         _check_recognised(v, peaks, bands, meas, duration, min_score)
     fine_half = 0.0 if half_width == 0.0 else FINE_HALF_WIDTH
 
-    def refine(v, a, x0, accelerations, bridge=base):
-        """The twin (of ``bridge``) at the fitted speed, a finer search around it (with half_width 0:
-        the speed kept): (v, a, x0, peaks, bands, sigma_v, sigma_a, band_offset_m)."""
+    def refine(v, a, x0, accelerations):
+        """The twin at the fitted speed, a finer search around it (with half_width 0: the speed
+        kept): (v, a, x0, peaks, bands, sigma_v, sigma_a)."""
         x_ref = min(x0, 0.0) - REFERENCE_LEAD_M
         x_end = x0 + 1.1 * v * (1.0 + FINE_HALF_WIDTH) * duration + REFERENCE_LEAD_M + a_max * duration ** 2
         t_mid = mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
         if speed_held_at_s is not None and half_width == 0.0:
             t_mid = float(speed_held_at_s)
-        fine = _prepare(meas, bridge, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep,
+        fine = _prepare(meas, base, v + a * t_mid, FINE_HALF_WIDTH, x_ref, x0, x_end, sleeper_m, run, keep,
                         x0_window_m)
         if accelerations:
             # along the ridge of equal speed at mid-pass, then a fine grid about its best point
@@ -670,8 +623,7 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         if not accelerations:
             pairs = constant_speed_pairs(v, fine_half, FINE_STEP, a)
             corr_f, v, a, x0, peaks, bands = _search(meas, fine, pairs)
-            offset = 0.0 if v is None else band_offset_m(meas, fine, v, a, x0)
-            return v, a, x0, peaks, bands, _half_width(pairs[:, 0], corr_f), None, offset
+            return v, a, x0, peaks, bands, _half_width(pairs[:, 0], corr_f), None
         a_fine = a_r + _steps((-RIDGE_ACCELERATION_STEP_MPS2, RIDGE_ACCELERATION_STEP_MPS2),
                               FINE_ACCELERATION_STEP_MPS2)
         a_fine = a_fine[(a_fine >= ACCELERATIONS_MPS2[0] - 1e-9) & (a_fine <= ACCELERATIONS_MPS2[1] + 1e-9)]
@@ -680,10 +632,9 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         corr_f = corr_f.reshape(a_fine.size, -1)
         row = int(np.argmax(corr_f.max(axis=1)))
         sigma_v = _half_width(grid[row * corr_f.shape[1]:(row + 1) * corr_f.shape[1], 0], corr_f[row])
-        offset = 0.0 if v is None else band_offset_m(meas, fine, v, a, x0)
-        return v, a, x0, peaks, bands, sigma_v, _half_width(a_fine, corr_f.max(axis=1)), offset
+        return v, a, x0, peaks, bands, sigma_v, _half_width(a_fine, corr_f.max(axis=1))
 
-    v, a, x0, peaks, bands, sigma_v, sigma_a, offset = refine(v, a, x0, accelerations)
+    v, a, x0, peaks, bands, sigma_v, sigma_a = refine(v, a, x0, accelerations)
     runs += 1
     if constant is not None and a != 0.0:
         # the best constant-speed start of the first search refined at constant speed: the speed
@@ -692,24 +643,13 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         runs += 1
         if held[0] is not None and _match_score(peaks, meas, bands) - _match_score(held[3], meas, held[4]) < \
                 ACCELERATION_MIN_GAIN:
-            v, a, x0, peaks, bands, sigma_v, sigma_a, offset = held
-    note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
-    if abs(offset) > DISAGREE_SPACINGS * sleeper_m and bridge_factors:
-        # the fit behind the high band's own start: the bridge softer than modelled; ahead: stiffer
-        factor = bridge_factors[0] if offset < 0.0 else bridge_factors[1]
-        alt = refine(v, a, x0, a != 0.0, twin_runs.stiffness_variant(base, factor))
-        runs += 1
-        if alt[0] is not None:
-            v, a, x0, peaks, bands, sigma_v, sigma_a, offset = alt
-            note += (f"; against the bridge as modelled the fit lay {'behind' if factor < 1.0 else 'ahead of'} the "
-                     f"sleeper ringing's own start by a sleeper spacing or more: fitted again with the bridge's "
-                     f"stiffness times {factor:g}")
+            v, a, x0, peaks, bands, sigma_v, sigma_a = held
     score = _check_recognised(v, peaks, bands, meas, duration, min_score)
+    note = "speed, speed change and axle positions from the deck accelerations (estimator/kinematics.py)"
     return TrainKinematics(float(v), float(x0), geometry.axle_offsets_m, float(a), True, sigma_v,
                            float(sigma_v * duration + sleeper_m / 40.0), sigma_a, float(score), runs, note,
                            {} if prior is None else {"speed_kmh": round(prior.speed_mps * 3.6, 4),
-                                                     "leading_axle_x0_m": round(prior.x0_m, 4)},
-                           float(offset))
+                                                     "leading_axle_x0_m": round(prior.x0_m, 4)})
 
 
 def _steps(bounds: tuple, step: float) -> np.ndarray:

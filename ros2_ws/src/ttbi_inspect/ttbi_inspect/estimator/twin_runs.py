@@ -88,16 +88,6 @@ def variant(base: dict, *, cars: int | None = None, speed_kmh: float | None = No
     return s
 
 
-def stiffness_variant(base: dict, factor: float) -> dict:
-    """A copy of ``base`` with the bridge's Young's and shear moduli times ``factor`` (its natural
-    frequencies times about sqrt(factor))."""
-    s = copy.deepcopy(base)
-    for key in ("youngs_modulus_Pa", "shear_modulus_Pa"):
-        if key in s["bridge"]:
-            s["bridge"][key] = float(s["bridge"][key]) * float(factor)
-    return s
-
-
 def _cut_tracks(s: dict) -> None:
     """Approach and exit tracks just long enough for the train: the last wheel TRACK_MARGIN_M inside
     the approach at the start, the leading wheel TRACK_MARGIN_M inside the exit at the end (the
