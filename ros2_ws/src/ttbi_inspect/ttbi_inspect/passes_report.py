@@ -28,7 +28,8 @@ COLUMNS = ("pass", "time (UTC)", "speed km/h", "train score", "detection score",
            "depth mm (95 %)", "length mm (95 %)")
 CSV_COLUMNS = ("pass", "bag", "time_utc", "time_source", "speed_kmh", "speed_estimated", "train_score",
                "detection_score", "rssi_present", "position_m", "position_sigma_m", "kind", "depth_mm",
-               "depth_min_mm", "depth_max_mm", "depth_resolved", "length_mm", "length_min_mm", "length_max_mm", "refused")
+               "depth_min_mm", "depth_max_mm", "depth_resolved", "length_mm", "length_min_mm", "length_max_mm",
+               "refused")
 
 
 def _mm(value_m) -> str:
@@ -62,7 +63,8 @@ def pass_cells(p: BagPass) -> list:
     size = e.size
     return [p.label, p.time_text, speed, train_score, f"{e.detection.score:.1f}", position,
             e.kind or "-",
-            _depth(size), _sized(None if size is None else size.length_m, None if size is None else size.length_range_m, 0)]
+            _depth(size),
+            _sized(None if size is None else size.length_m, None if size is None else size.length_range_m, 0)]
 
 
 def _text_table(header: tuple, rows: list) -> list:

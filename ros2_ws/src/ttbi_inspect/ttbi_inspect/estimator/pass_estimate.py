@@ -72,14 +72,14 @@ class PassEstimate:
                "first_stage": {"position_m": det.x_m, "position_sigma_m": det.sigma_m},
                "position_m": self.position_m, "position_sigma_m": self.position_sigma_m, "kind": self.kind,
                "depth_m": None, "depth_sigma_m": None, "depth_range_m": None, "depth_resolved": None,
-               "length_m": None, "length_range_m": None, "stations": self.stations, "sample_rate_Hz": round(self.sample_rate_hz, 3),
+               "length_m": None, "length_range_m": None, "stations": self.stations,
+               "sample_rate_Hz": round(self.sample_rate_hz, 3),
                "speed_kmh": round(self.train.speed_mps * 3.6, 6), "axles": int(self.train.axle_offsets_m.size),
                "span_m": self.span_m, "twin_background": self.twin_background, "train": self.train.to_json()}
         if size is not None:
             out.update({"depth_m": size.depth_m, "depth_sigma_m": size.depth_sigma_m,
                         "depth_range_m": list(size.depth_range_m), "depth_resolved": size.depth_resolved,
-                        "length_m": size.length_m,
-                        "length_range_m": list(size.length_range_m)})
+                        "length_m": size.length_m, "length_range_m": list(size.length_range_m)})
         if ref is not None:
             out["second_stage"] = {"position_sigma_stat_m": ref.x_sigma_stat_m, "scale": ref.scale,
                                    "band_scales": ref.band_scales, "band_sigmas": ref.band_sigmas,

@@ -28,7 +28,7 @@ to (l/2)^2 / (2 R) (and flies over a short one), so for short cavities the depth
 from below only. Deeper still, the wheel does not follow a cavity at all: at speed it loses contact
 and flies over it, landing on the far flank with an impulse that hardly grows with the depth (twin
 runs, three cars at 167 km/h over a 70 mm cavity on the calibrated deck: the deck's response in every
-sub-band 1.1 times larger at 1.5 mm than at 0.75 mm, a bulge's 1.5-3 times; docs/inspect.md,
+sub-band 1.1 times larger at 1.5 mm than at 0.75 mm, a bulge's 2.1-3.0 times; docs/inspect.md,
 "Limits"). No estimator of the deck's accelerations tells such depths apart, and the posterior says
 so by a wide range: ``depth_resolved`` marks the estimates whose 95 % range is narrow.
 """

@@ -3,8 +3,9 @@
 Every figure is over the category's cases that the finder answered (a refused pass counts in
 ``refused``); a figure without cases is None. Errors: position (m) of the detected defects, depth
 (% of the true depth) of those sized, over all of them and over those whose depth the finder
-calls resolved (size.RESOLVED_RANGE_RATIO: a narrow 95 % range), the speed's relative error at mid-pass and the leading axle's
-error at t = 0 (m) of every pass whose kinematics were estimated (cases.kinematics_errors).
+calls resolved (size.RESOLVED_RANGE_RATIO: a narrow 95 % range), the speed's relative error at
+mid-pass and the leading axle's error at t = 0 (m) of every pass whose kinematics were estimated
+(cases.kinematics_errors).
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ def metrics(results: list) -> dict:
     in_range = (true_d >= dr[:, 0]) & (true_d <= dr[:, 1])
     return {"cases": len(results), "refused": len(results) - len(answered),
             "defect_cases": len(d), "detected": len(hit), "detection_rate": len(hit) / len(d) if d else None,
-            "sized": len(sized), "defect_free_cases": len(f), "false_alarms": sum(r["estimate"]["rssi_present"] for r in f),
+            "sized": len(sized), "defect_free_cases": len(f),
+            "false_alarms": sum(r["estimate"]["rssi_present"] for r in f),
             "position_error_median_m": _pct(pos, 50), "position_error_p90_m": _pct(pos, 90),
             "position_error_max_m": float(pos.max()) if pos.size else None,
             "depth_error_median_pct": _pct(dep_pct, 50), "depth_error_p90_pct": _pct(dep_pct, 90),

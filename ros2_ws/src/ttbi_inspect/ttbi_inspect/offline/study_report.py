@@ -9,7 +9,6 @@ import numpy as np
 from ttbi_common.machine import describe_machine
 
 from ..estimator import size
-from ..estimator.size import RESOLVED_RANGE_RATIO
 
 
 def _f(v, digits=3, scale=1.0):
@@ -43,7 +42,8 @@ def category_table(figures: dict) -> list:
         rows.append(f"| {name} | {m['defect_cases']} / {m['defect_free_cases']} | {m['refused']} | {det} "
                     f"| {m['false_alarms']} | {_f(m['position_error_median_m'])} / {_f(m['position_error_p90_m'])} / "
                     f"{_f(m['position_error_max_m'])} | {_f(m['depth_error_median_pct'], 0)} / "
-                    f"{_f(m['depth_error_p90_pct'], 0)} % | {_pct(m['depth_in_range'])} | {_resolved(m)} | {_pct(m['kind_correct'])} "
+                    f"{_f(m['depth_error_p90_pct'], 0)} % | {_pct(m['depth_in_range'])} | {_resolved(m)} "
+                    f"| {_pct(m['kind_correct'])} "
                     f"| {_f(m['speed_error_p90_pct'], 3)} % | {_f(m['x0_error_p90_m'])} / {_f(m['x0_error_max_m'])} |")
     return rows
 
@@ -73,7 +73,7 @@ def write(out: Path, meta: dict, figures: dict, run: dict, cats: list) -> None:
              "m/s² and a long-wave rail profile the finder does not know; each is inspected with the finder "
              "model made for its train and bridge. Position errors are of the detected defects; depth errors "
              "of those sized, and of those whose depth the finder calls resolved (its 95 % range within a "
-             f"factor {RESOLVED_RANGE_RATIO:g}: a cavity the wheel flies over is not, its depth bounded from "
+             f"factor {size.RESOLVED_RANGE_RATIO:g}: a cavity the wheel flies over is not, its depth bounded from "
              "below only); the speed's error at mid-pass and the leading axle's at t = 0 over every pass.", "",
              "## Single passes", ""] + category_table(figures) + [""]
     if figures.get("many"):
