@@ -51,3 +51,29 @@ def test_a_pass_measured_once_gives_what_each_case_on_its_own_gives():
         assert t["wall_s"] > 0.0
     with pytest.raises(ValueError, match="do not measure one pass"):
         cases.run_same_pass([off, dict(off, speed_kmh=off["speed_kmh"] + 1.0)], model, nominal)
+
+
+def test_the_study_figures_of_the_resolved_depths():
+    """study_metrics on four sized defects of known errors (the figures' arithmetic, not the finder):
+    true depths 1.0 mm; estimates 1.1 (range 0.9-1.2: resolved, in range), 0.8 (0.7-1.3: resolved,
+    in range), 0.6 (0.3-1.4: unresolved, lower end below the truth), 1.5 (1.2-1.5: resolved, out of
+    range); a fifth case missed and one defect-free pass."""
+    from ttbi_inspect.offline import study_metrics
+
+    def sized(depth_mm, low_mm, high_mm):
+        return {"case": {"rssi": {"position_m": 5.0, "amplitude_m": -1.0e-3}},
+                "estimate": {"rssi_present": True, "position_m": 5.01, "kind": "cavity", "depth_m": depth_mm * 1e-3,
+                             "depth_range_m": [low_mm * 1e-3, high_mm * 1e-3]}}
+    results = [sized(1.1, 0.9, 1.2), sized(0.8, 0.7, 1.3), sized(0.6, 0.3, 1.4), sized(1.5, 1.2, 1.5),
+               {"case": {"rssi": {"position_m": 5.0, "amplitude_m": -1.0e-3}},
+                "estimate": {"rssi_present": False, "depth_m": None}},
+               {"case": {"rssi": None}, "estimate": {"rssi_present": False, "depth_m": None}}]
+    m = study_metrics.metrics(results)
+    assert (m["sized"], m["detected"], m["defect_free_cases"], m["false_alarms"]) == (4, 4, 1, 0)
+    assert m["depth_in_range"] == pytest.approx(0.75)
+    assert m["depth_resolved_share"] == pytest.approx(0.75)
+    assert m["depth_resolved_error_median_pct"] == pytest.approx(20.0)          # of 10, 20, 50 %
+    assert m["depth_resolved_error_p90_pct"] == pytest.approx(44.0)             # numpy's linear percentile
+    assert m["depth_resolved_in_range"] == pytest.approx(2 / 3)
+    assert m["depth_unresolved_above_lower_end"] == pytest.approx(1.0)
+    assert m["depth_error_median_pct"] == pytest.approx(30.0)                   # of 10, 20, 40, 50 %
