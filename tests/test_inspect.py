@@ -519,6 +519,23 @@ def test_estimate_message_of_a_refined_pass():
     assert refused.error.startswith("bag./ttbi/bridge/accel/*") and np.isnan(refused.score) and not refused.rssi_present
 
 
+def _second_stage_scales(model, smooth, template_mps2):
+    """acc (m/s^2, samples x stations) -> its sub-band scales on the template's, measured as the
+    second stage measures a pass and as the response table is made (response_table.scales_at): each
+    response less the twin's defect-free pass ``smooth``, band-passed, the template's
+    (``template_mps2``) fitted to the defect's at its best shift in each of ``model``'s sub-bands."""
+    from ttbi_common.sampling import sample_rate_hz
+    from ttbi_inspect.estimator import locate
+    from ttbi_inspect.offline.response_table import FIT_HALF_WIDTH_S
+    fs = sample_rate_hz(smooth.t_s)
+    d = detect.bandpassed(template_mps2 - smooth.acc_mps2, fs, model.band_hz)
+
+    def scales(acc_mps2):
+        y = detect.bandpassed(acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
+        return np.asarray(locate.band_scales(y, d, fs, FIT_HALF_WIDTH_S, model.sub_bands_hz)[0])
+    return scales
+
+
 @pytest.mark.physics
 @pytest.mark.parametrize("deck, kmh, length_m, depth_m, within", [
     ("paper_base_140kmh_rssi_quarter", 76.8, 0.073, 0.133e-3, 1.5),
@@ -533,7 +550,7 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     calibrated deck (measured 0.108 mm) and within 150 % on the light one (measured 0.29 mm: its
     table's model error is calibrated at 0.20 against the calibrated deck's 0.15, which leaves more
     of the ridge of equal response to deep short cavities)."""
-    from ttbi_inspect.estimator import locate, size
+    from ttbi_inspect.estimator import size
     from ttbi_inspect.model.store import find_model
     from ttbi_inspect.offline import cases
     nominal = cases.nominal_scenario(deck, 3)
@@ -547,10 +564,7 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     x = 8.0
     defect = excess({"position_m": x, "length_m": length_m, "amplitude_m": -depth_m})
     template = excess({"position_m": x, "length_m": model.template_length_m, "amplitude_m": -model.template_depth_m})
-    fs = 1.0 / float(np.median(np.diff(smooth.t_s)))
-    y = detect.bandpassed(defect.acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
-    d = detect.bandpassed(template.acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
-    a, _, _ = locate.band_scales(y, d, fs, 0.003, model.sub_bands_hz)
+    a = _second_stage_scales(model, smooth, template.acc_mps2)(defect.acc_mps2)
     sigma = 0.02 * np.asarray(a)  # a low-noise pass: the table's floor dominates
     post = size.estimate(model, a, sigma, "cavity", kmh)
     print(f"{deck} {kmh} km/h {1e3 * depth_m:.3f} mm x {1e3 * length_m:.0f} mm: scales {np.round(a, 3)}, depth "
@@ -567,13 +581,13 @@ def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_th
     runs on a smooth rail. The wheels lose contact over it (the leading wheel's force falls to 0 N
     within 0.1 m of it) and land on its far flank, so the deck's response, measured as the second stage
     measures a pass (the scale on the template's response in each sub-band of the bundled model), is
-    less than 1.25 times larger at twice the depth (measured 1.11 with one car); a bulge of the same
-    size, which the wheels climb, gives 1.4 times or more (measured 1.5-3.0). The model's table says
+    less than 1.25 times larger at twice the depth (measured 1.11); a bulge of the same size, which
+    the wheels climb, gives 1.4 times or more (measured 2.1-3.0). The model's table says
     the same, and the posterior of the deep cavity's scales leaves its depth unresolved (a 95 % range
     wider than a factor RESOLVED_RANGE_RATIO), the bulge's resolved and holding the truth."""
     from ttbi_contact.runner.in_process import run_simulation
     from ttbi_contact.runner.simulation import build_simulation
-    from ttbi_inspect.estimator import locate, size
+    from ttbi_inspect.estimator import size
     from ttbi_inspect.model.store import find_model
     from ttbi_inspect.offline import cases
     kmh, x, length = 167.0, 8.0, 0.070
@@ -589,15 +603,12 @@ def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_th
                 np.asarray(h["wheel_x_m"])[:, 0])
 
     smooth = twin_runs.run_accel(base)
-    fs = 1.0 / float(np.median(np.diff(smooth.t_s)))
-    template, _, _ = run(-model.template_depth_m, model.template_length_m)
-    d = detect.bandpassed(template - smooth.acc_mps2, fs, model.band_hz)
+    on_the_template = _second_stage_scales(model, smooth, run(-model.template_depth_m, model.template_length_m)[0])
     scales, min_force = {}, {}
     for kind, sign in (("cavity", -1.0), ("bulge", 1.0)):
         for depth_m in (0.75e-3, 1.5e-3):
             acc, force, wheel_x = run(sign * depth_m)
-            y = detect.bandpassed(acc - smooth.acc_mps2, fs, model.band_hz)
-            scales[kind, depth_m] = np.asarray(locate.band_scales(y, d, fs, 0.003, model.sub_bands_hz)[0])
+            scales[kind, depth_m] = on_the_template(acc)
             min_force[kind, depth_m] = float(force[np.abs(wheel_x - x) < 0.1].min())
     cavity = scales["cavity", 1.5e-3] / scales["cavity", 0.75e-3]
     bulge = scales["bulge", 1.5e-3] / scales["bulge", 0.75e-3]

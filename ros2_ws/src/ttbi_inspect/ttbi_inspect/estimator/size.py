@@ -23,9 +23,9 @@ of several passes of one defect is combined with the table's error common to all
 Where the length is not identified, the posterior says so by a wide interval: the lower bands'
 scales fix the strike's size and only weakly its frequency content, so a short deep cavity and a
 longer shallower one can give the same response there (the bundled models' third band, 225-450
-Hz, tells them apart, with more model error: docs/inspect.md, "Limits"); a wheel of radius R follows a cavity only down
-to (l/2)^2 / (2 R) (and flies over a short one), so for short cavities the depth is bounded
-from below only. Deeper still, the wheel does not follow a cavity at all: at speed it loses contact
+Hz, tells them apart, with more model error: docs/inspect.md, "Limits"); a wheel of radius R
+follows a cavity only down to (l/2)^2 / (2 R) (and flies over a short one), so for short
+cavities the depth is bounded from below only. Deeper still, the wheel does not follow a cavity at all: at speed it loses contact
 and flies over it, landing on the far flank with an impulse that hardly grows with the depth (twin
 runs, three cars at 167 km/h over a 70 mm cavity on the calibrated deck: the deck's response in every
 sub-band 1.1 times larger at 1.5 mm than at 0.75 mm, a bulge's 2.1-3.0 times; docs/inspect.md,
