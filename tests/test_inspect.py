@@ -253,6 +253,29 @@ def test_comb_of_white_noise_is_chi_square():
     assert np.var(c) == pytest.approx(2 * dof, rel=0.25)
 
 
+def test_comb_of_strikes_partly_outside_the_record_is_its_definition():
+    """C(x) = sum over the window's samples and stations of N (mean over the N axles whose sample
+    is inside the record)^2, written out sample by sample, for strikes before the record, after it,
+    across either end and never (NaN): equal to 1e-12."""
+    rng = np.random.default_rng(11)
+    fs, n, n_st, w = 1000.0, 200, 3, 30
+    bp = rng.normal(0.0, 1.0, (n, n_st))
+    strikes = np.array([[0.010, 0.050, 0.120, 0.150],      # all inside
+                        [-0.100, -0.015, 0.080, 0.185],    # one before, one across the start, one across the end
+                        [np.nan, 0.060, 0.199, 0.400],     # never, inside, at the last sample, after
+                        [-1.0, -0.5, 0.5, 1.0]])           # none inside
+    c = detect.coherent_comb(bp, 0.0, fs, strikes, w / fs)
+    for x, row in enumerate(strikes):
+        expected = 0.0
+        for i in range(w):
+            samples = [int(round(t * fs)) + i for t in row if np.isfinite(t)]
+            inside = [bp[m] for m in samples if 0 <= m < n]
+            if inside:
+                expected += len(inside) * float(np.sum(np.mean(inside, axis=0) ** 2))
+        assert c[x] == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    assert c[3] == 0.0
+
+
 @pytest.mark.physics
 def test_noise_as_the_node_draws_it():
     acc = np.zeros((3, 4))

@@ -140,6 +140,21 @@ def models_for(cats: list) -> dict:
     return out
 
 
+ANALYSIS_PRIORITY = 1000
+"""A pool's many-pass analysis runs before any pass still waiting (it waits for its pool's passes)."""
+
+
+def expected_cost(group: list) -> int:
+    """A relative cost of inspecting ``group`` (cases of one measured pass): its inspections times
+    the train's cars, times 3 with an RSSI on the rail (measured on the study: a pass with an RSSI
+    runs about three times as many twin runs, a three-car twin run takes about three times a one-car
+    one). The study submits the dearest first (Dask priority), so that the last passes to finish are
+    short ones (longest processing time first: Graham 1969, "Bounds on multiprocessing timing
+    anomalies", SIAM J. Appl. Math. 17(2))."""
+    case = group[0]
+    return len(group) * int(case["cars"]) * (3 if case.get("rssi") else 1)
+
+
 def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, workers: int | None,
               scale: float = 1.0) -> dict:
     """Every category's passes and the many-pass pools on Dask; results.json written as they come."""
@@ -156,15 +171,17 @@ def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, worker
         client.run(cases.warm_worker)
         shared = {key: client.scatter([m, cases.nominal_scenario(*key)], broadcast=True, hash=False) for key, m in models.items()}
         futures = {}
-        # the pools first, so that each pool's analysis (on a worker as soon as its passes are in)
-        # runs beside the single passes, not after them
+        # the dearest passes first (expected_cost); a pool's analysis, on a worker as soon as its
+        # passes are in, before the passes still waiting
         for name, pool in pools.items():
             model, nominal = shared[(MANY_PASSES.deck, MANY_PASSES.cars)]
             for case in pool:
-                futures[client.submit(fusion_study.inspect_pass, case, model, nominal, pure=False)] = ("pool", name)
+                futures[client.submit(fusion_study.inspect_pass, case, model, nominal, pure=False,
+                                      priority=expected_cost([case]))] = ("pool", name)
         for group in same_pass_groups(todo):
             model, nominal = shared[(group[0]["deck"], group[0]["cars"])]
-            futures[client.submit(cases.run_same_pass, group, model, nominal=nominal, pure=False)] = ("cases", None)
+            futures[client.submit(cases.run_same_pass, group, model, nominal=nominal, pure=False,
+                                  priority=expected_cost(group))] = ("cases", None)
         total = len(todo) + sum(len(pool) for pool in pools.values())
         k = 0
         many = {}
@@ -185,7 +202,8 @@ def run_study(out: Path, cats: list, fusion: bool, scheduler: str | None, worker
                 if len(pooled[name]) == len(pools[name]):
                     model = shared[(MANY_PASSES.deck, MANY_PASSES.cars)][0]
                     records = fusion_study.in_pool_order(pools[name], pooled[name])
-                    analysis = client.submit(fusion_study.analyse_pool, name, records, model, pure=False, priority=10)
+                    analysis = client.submit(fusion_study.analyse_pool, name, records, model, pure=False,
+                                             priority=ANALYSIS_PRIORITY)
                     futures[analysis] = ("analysis", name)
                     pending.add(analysis)
                     say(f"the {name} pool's passes in: its many-pass analysis started")
