@@ -25,7 +25,7 @@ float64 position_sigma_m
 # "cavity" or "bulge"; empty when not estimated.
 string kind
 # Depth (cavity) or height (bulge) from all fused passes together, m, its standard uncertainty, m,
-# and its 95 % range (2.5-97.5 % of the posterior), m.
+# and its 95 % range (the shortest interval holding 95 % of the posterior), m.
 float64 depth_m
 float64 depth_sigma_m
 float64 depth_min_m

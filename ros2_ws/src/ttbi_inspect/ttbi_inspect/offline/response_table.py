@@ -41,14 +41,23 @@ from ..model.finder_model import (KINDS, FinderModel, ResponseTable, default_mod
                                   scenario_key)
 
 GRIDS = {
-    "cavity": {"speeds_kmh": (60.0, 90.0, 130.0, 200.0), "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.130, 0.200),
+    "cavity": {"speeds_kmh": (60.0, 75.0, 90.0, 110.0, 130.0, 160.0, 200.0),
+               "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.100, 0.130, 0.160, 0.200),
                "depths_m": (0.1e-3, 0.3e-3, 0.7e-3, 1.5e-3)},
-    "bulge": {"speeds_kmh": (60.0, 130.0, 200.0), "lengths_m": (0.020, 0.050, 0.110, 0.200),
+    "bulge": {"speeds_kmh": (60.0, 90.0, 130.0, 160.0, 200.0), "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.110, 0.150, 0.200),
               "depths_m": (0.1e-3, 0.4e-3, 1.5e-3)},
 }
-"""The grids of the table, per kind. The bulge's is coarser: the wheel follows a bulge's rising
-flank at every depth and length (no flight over it), so its response grows smoothly with both
-(on the twin at 140 km/h, 5 m: scale 1.0-3.3 between 0.3 and 1 mm, 20 and 200 mm)."""
+"""The grids of the table, per kind, read between their nodes linearly in log speed, log length and
+log depth (size.py). The highest sub-band's scale of a long defect falls steeply with its length
+and rises with the speed (a cosine dip of length l struck at v has little above v / l), and a
+chord between nodes that far apart lies below such a curve: on a grid of 60-90-130-200 km/h and
+80-130-200 mm the table read 21-30 % low in 225-450 Hz for four cavities of 94-184 mm at 123-164
+km/h of the study's passes (the twin's own scales at their depth, length and speed), and the
+second stage took them for shorter, deeper ones. Hence the nodes every 20-35 % in speed and
+length (tests/test_inspect.py checks the table between its nodes against the twin). The depths
+stay few: a long defect's scales grow about in proportion to its depth, which log-log reading
+follows; the bulge's depths fewer still, the wheel following a bulge's rising flank at every
+depth and length (no flight over it)."""
 REFERENCE_X_M = 5.0
 """Where on the span the table's defects are (m)."""
 FIT_HALF_WIDTH_S = 0.003
@@ -71,16 +80,21 @@ def _run(base: dict, speed_kmh: float, kind: str, length_m: float, depth_m: floa
 
 def scales_at(base: dict, model: FinderModel, speed_kmh: float, kind: str) -> list:
     """The sub-band scales of D(v, kind, l, d) on the template's D_T for every length and depth of
-    the kind's grid (lengths x depths x bands), from one worker's runs: the defect-free pass, the
-    template and each defect."""
+    the kind's grid (lengths x depths x bands), from one worker's runs (scales_of)."""
+    return scales_of(base, model, speed_kmh, kind, GRIDS[kind]["lengths_m"], GRIDS[kind]["depths_m"])
+
+
+def scales_of(base: dict, model: FinderModel, speed_kmh: float, kind: str, lengths_m, depths_m) -> list:
+    """The sub-band scales of D(v, kind, l, d) on the template's D_T for these lengths and depths
+    (m; lengths x depths x bands): the defect-free pass, the template and each defect run."""
     smooth = twin_runs.run_accel(twin_runs.variant(base, speed_kmh=speed_kmh))
     fs = sample_rate_hz(smooth.t_s)
     d_t = bandpassed(_run(base, speed_kmh, kind, model.template_length_m, model.template_depth_m).acc_mps2
                      - smooth.acc_mps2, fs, model.band_hz)
     out = []
-    for length in GRIDS[kind]["lengths_m"]:
+    for length in lengths_m:
         row = []
-        for depth in GRIDS[kind]["depths_m"]:
+        for depth in depths_m:
             d = bandpassed(_run(base, speed_kmh, kind, length, depth).acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
             row.append([float(v) for v in band_scales(d, d_t, fs, FIT_HALF_WIDTH_S, model.sub_bands_hz)[0]])
         out.append(row)
