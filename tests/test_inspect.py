@@ -598,6 +598,37 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
 
 
 @pytest.mark.physics
+@pytest.mark.parametrize("kind, kmh, length_m, depth_m", [
+    ("cavity", 100.0, 0.180, 0.20e-3),
+    ("cavity", 123.0, 0.184, 0.64e-3),
+    ("cavity", 145.0, 0.115, 0.46e-3),
+    ("bulge", 150.0, 0.045, 0.33e-3),
+])
+def test_the_response_table_between_its_nodes_is_the_twins_response(kind, kmh, length_m, depth_m):
+    """The bundled model's response table (the calibrated deck, one car) read between its nodes
+    (size.predicted_scales: linear in log speed, log length and log depth) against the twin's own
+    scales there (response_table.scales_of: the defect at the table's 5.0 m, all seven stations),
+    inside grid cells where the highest sub-band's scale falls steeply with the length: within 8 %
+    in the two lower sub-bands and 25 % in the third (measured: at most 5.5 % and 20.4 %, the 0.2 mm x
+    180 mm cavity at 100 km/h, whose scale there is 0.15; on the grid of 60-90-130-200 km/h and
+    80-130-200 mm before, the table read it 42 % low, and 16 % low at 123 km/h)."""
+    from ttbi_inspect.estimator import size
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases, response_table
+    nominal = cases.nominal_scenario(cases.DEFAULT_DECK, 1)
+    model, _ = find_model(nominal)
+    twin = np.array(response_table.scales_of(response_table.table_base_of(nominal), model, kmh, kind, [length_m],
+                                             [depth_m])[0][0])
+    table = size.predicted_scales(model, kind, kmh, np.array([depth_m]), np.array([length_m]))[0, 0]
+    error = table / twin - 1.0
+    print(f"{kind} {1e3 * depth_m:.2f} mm x {1e3 * length_m:.0f} mm at {kmh} km/h: twin {np.round(twin, 3)}, "
+          f"table {np.round(table, 3)}, error {np.round(100 * error, 1)} %")
+    assert len(model.sub_bands_hz) == 3
+    assert np.all(np.abs(error[:2]) <= 0.08)
+    assert abs(error[2]) <= 0.25
+
+
+@pytest.mark.physics
 def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_the_depth():
     """The limit of sizing a cavity from the deck (size.py, docs/inspect.md "Limits"): the three-car
     train at 167 km/h over a 70 mm cavity on the calibrated deck, 0.75 and 1.5 mm deep, in real twin

@@ -26,8 +26,8 @@ and kinematics calibration are kept (the sub-bands are read at the fitted positi
 The template defect, the bands and the priors are the template model's (default the bundled one),
 the first stage's band moved above the bridge's second loaded frequency where that is higher
 (band_above_modes). Without ``--output`` the model goes into the cache (model/store.py), where
-the finder looks for it. A model for the bundled calibrated deck with one car takes about 6 minutes
-on two workers; with three cars about 13 (README, "Measured figures").
+the finder looks for it. A model for the bundled calibrated deck with one car takes about 7 minutes
+on two workers; with three cars about 15 (README, "Measured figures").
 """
 
 from __future__ import annotations

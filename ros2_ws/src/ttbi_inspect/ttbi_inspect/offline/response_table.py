@@ -44,17 +44,19 @@ GRIDS = {
     "cavity": {"speeds_kmh": (60.0, 75.0, 90.0, 110.0, 130.0, 160.0, 200.0),
                "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.100, 0.130, 0.160, 0.200),
                "depths_m": (0.1e-3, 0.3e-3, 0.7e-3, 1.5e-3)},
-    "bulge": {"speeds_kmh": (60.0, 90.0, 130.0, 160.0, 200.0), "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.110, 0.150, 0.200),
+    "bulge": {"speeds_kmh": (60.0, 90.0, 130.0, 160.0, 200.0),
+              "lengths_m": (0.020, 0.030, 0.050, 0.080, 0.110, 0.150, 0.200),
               "depths_m": (0.1e-3, 0.4e-3, 1.5e-3)},
 }
 """The grids of the table, per kind, read between their nodes linearly in log speed, log length and
 log depth (size.py). The highest sub-band's scale of a long defect falls steeply with its length
 and rises with the speed (a cosine dip of length l struck at v has little above v / l), and a
 chord between nodes that far apart lies below such a curve: on a grid of 60-90-130-200 km/h and
-80-130-200 mm the table read 21-30 % low in 225-450 Hz for four cavities of 94-184 mm at 123-164
-km/h of the study's passes (the twin's own scales at their depth, length and speed), and the
-second stage took them for shorter, deeper ones. Hence the nodes every 20-35 % in speed and
-length (tests/test_inspect.py checks the table between its nodes against the twin). The depths
+80-130-200 mm the table read 42 % low in 225-450 Hz for a 0.2 mm x 180 mm cavity at 100 km/h and
+16 % low for 0.64 mm x 184 mm at 123 km/h against the twin's own scales there (at REFERENCE_X_M,
+all seven stations), which pulls the second stage towards shorter, deeper cavities. Hence the
+nodes every 20-35 % in speed and length: 20 % and 6 % (tests/test_inspect.py checks the table
+between its nodes against the twin). The depths
 stay few: a long defect's scales grow about in proportion to its depth, which log-log reading
 follows; the bulge's depths fewer still, the wheel following a bulge's rising flank at every
 depth and length (no flight over it)."""
