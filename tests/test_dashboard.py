@@ -444,6 +444,12 @@ def test_a_replayed_inprocess_bag_with_markers_estimate_and_then_another_scenari
     assert sorted(e["t"] for e in events if e["kind"] == "rssi") == pytest.approx(sorted(t_rssi), abs=1e-9)
     assert len(t_rssi) == 2
     # deflection and interface-force histories, the span drawing with the scenario's RSSI
+    # (the deflections and the interface force come on topics of their own: waited for, not assumed
+    # in with the accelerations; on a loaded machine they were still arriving)
+    page.wait_for_function("""() => {
+        const C = window.TTBIcharts, hists = [...window.ttbi.dispHists.values()];
+        return hists.length === 7 && hists.every(h => C.histCount(h, -1e9, 1e9) > 100)
+               && C.histCount(window.ttbi.ifaceHist, -1e9, 1e9) > 100; }""", timeout=120_000, polling=100)
     assert set(hist_counts(page, "disp")) == set(stations) and min(hist_counts(page, "disp").values()) > 100
     assert page.evaluate("window.TTBIcharts.histCount(window.ttbi.ifaceHist, -1e9, 1e9)") > 100
     wait_text(page, "#iface-info", r"train -?[0-9.]+ kN")              # the side panels: up to 10 times a second
