@@ -542,23 +542,6 @@ def test_estimate_message_of_a_refined_pass():
     assert refused.error.startswith("bag./ttbi/bridge/accel/*") and np.isnan(refused.score) and not refused.rssi_present
 
 
-def _second_stage_scales(model, smooth, template_mps2):
-    """acc (m/s^2, samples x stations) -> its sub-band scales on the template's, measured as the
-    second stage measures a pass and as the response table is made (response_table.scales_at): each
-    response less the twin's defect-free pass ``smooth``, band-passed, the template's
-    (``template_mps2``) fitted to the defect's at its best shift in each of ``model``'s sub-bands."""
-    from ttbi_common.sampling import sample_rate_hz
-    from ttbi_inspect.estimator import locate
-    from ttbi_inspect.offline.response_table import FIT_HALF_WIDTH_S
-    fs = sample_rate_hz(smooth.t_s)
-    d = detect.bandpassed(template_mps2 - smooth.acc_mps2, fs, model.band_hz)
-
-    def scales(acc_mps2):
-        y = detect.bandpassed(acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
-        return np.asarray(locate.band_scales(y, d, fs, FIT_HALF_WIDTH_S, model.sub_bands_hz)[0])
-    return scales
-
-
 @pytest.mark.physics
 @pytest.mark.parametrize("deck, kmh, length_m, depth_m, within", [
     ("paper_base_140kmh_rssi_quarter", 76.8, 0.073, 0.133e-3, 1.5),
@@ -575,7 +558,7 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     of the ridge of equal response to deep short cavities)."""
     from ttbi_inspect.estimator import size
     from ttbi_inspect.model.store import find_model
-    from ttbi_inspect.offline import cases
+    from ttbi_inspect.offline import cases, response_table
     nominal = cases.nominal_scenario(deck, 3)
     model, _ = find_model(nominal)
     base = twin_runs.variant(nominal, speed_kmh=kmh, start_m=-2.0)
@@ -587,7 +570,7 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     x = 8.0
     defect = excess({"position_m": x, "length_m": length_m, "amplitude_m": -depth_m})
     template = excess({"position_m": x, "length_m": model.template_length_m, "amplitude_m": -model.template_depth_m})
-    a = _second_stage_scales(model, smooth, template.acc_mps2)(defect.acc_mps2)
+    a = response_table.scales_on_template(model, smooth, template.acc_mps2)(defect.acc_mps2)
     sigma = 0.02 * np.asarray(a)  # a low-noise pass: the table's floor dominates
     post = size.estimate(model, a, sigma, "cavity", kmh)
     print(f"{deck} {kmh} km/h {1e3 * depth_m:.3f} mm x {1e3 * length_m:.0f} mm: scales {np.round(a, 3)}, depth "
@@ -643,7 +626,7 @@ def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_th
     from ttbi_contact.runner.simulation import build_simulation
     from ttbi_inspect.estimator import size
     from ttbi_inspect.model.store import find_model
-    from ttbi_inspect.offline import cases
+    from ttbi_inspect.offline import cases, response_table
     kmh, x, length = 167.0, 8.0, 0.070
     nominal = cases.nominal_scenario("paper_calibrated_140kmh_rssi_quarter", 3)
     model, _ = find_model(nominal)
@@ -657,7 +640,8 @@ def test_a_cavity_the_wheels_fly_over_gives_nearly_the_same_response_at_twice_th
                 np.asarray(h["wheel_x_m"])[:, 0])
 
     smooth = twin_runs.run_accel(base)
-    on_the_template = _second_stage_scales(model, smooth, run(-model.template_depth_m, model.template_length_m)[0])
+    on_the_template = response_table.scales_on_template(model, smooth,
+                                                        run(-model.template_depth_m, model.template_length_m)[0])
     scales, min_force = {}, {}
     for kind, sign in (("cavity", -1.0), ("bulge", 1.0)):
         for depth_m in (0.75e-3, 1.5e-3):

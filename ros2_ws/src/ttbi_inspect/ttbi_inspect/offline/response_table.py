@@ -86,21 +86,30 @@ def scales_at(base: dict, model: FinderModel, speed_kmh: float, kind: str) -> li
     return scales_of(base, model, speed_kmh, kind, GRIDS[kind]["lengths_m"], GRIDS[kind]["depths_m"])
 
 
+def scales_on_template(model: FinderModel, smooth, template_mps2: np.ndarray):
+    """acc (m/s^2, samples x stations) -> its sub-band scales on the template's (an array, one per
+    ``model.sub_bands_hz``), measured as the second stage measures a pass: each response less the
+    twin's defect-free pass ``smooth`` (an AccelRecord), band-passed in the model's band, the
+    template's (``template_mps2``) fitted to the defect's at its best shift within
+    FIT_HALF_WIDTH_S in each sub-band (locate.band_scales)."""
+    fs = sample_rate_hz(smooth.t_s)
+    d_t = bandpassed(template_mps2 - smooth.acc_mps2, fs, model.band_hz)
+
+    def scales(acc_mps2: np.ndarray) -> np.ndarray:
+        d = bandpassed(acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
+        return np.asarray(band_scales(d, d_t, fs, FIT_HALF_WIDTH_S, model.sub_bands_hz)[0], dtype=float)
+    return scales
+
+
 def scales_of(base: dict, model: FinderModel, speed_kmh: float, kind: str, lengths_m, depths_m) -> list:
     """The sub-band scales of D(v, kind, l, d) on the template's D_T for these lengths and depths
-    (m; lengths x depths x bands): the defect-free pass, the template and each defect run."""
+    (m; lengths x depths x bands): the defect-free pass, the template and each defect run
+    (scales_on_template)."""
     smooth = twin_runs.run_accel(twin_runs.variant(base, speed_kmh=speed_kmh))
-    fs = sample_rate_hz(smooth.t_s)
-    d_t = bandpassed(_run(base, speed_kmh, kind, model.template_length_m, model.template_depth_m).acc_mps2
-                     - smooth.acc_mps2, fs, model.band_hz)
-    out = []
-    for length in lengths_m:
-        row = []
-        for depth in depths_m:
-            d = bandpassed(_run(base, speed_kmh, kind, length, depth).acc_mps2 - smooth.acc_mps2, fs, model.band_hz)
-            row.append([float(v) for v in band_scales(d, d_t, fs, FIT_HALF_WIDTH_S, model.sub_bands_hz)[0]])
-        out.append(row)
-    return out
+    scales = scales_on_template(model, smooth,
+                                _run(base, speed_kmh, kind, model.template_length_m, model.template_depth_m).acc_mps2)
+    return [[[float(v) for v in scales(_run(base, speed_kmh, kind, length, depth).acc_mps2)] for depth in depths_m]
+            for length in lengths_m]
 
 
 def make_tables(client, base: dict, model: FinderModel) -> dict:
