@@ -554,7 +554,7 @@ def test_a_shallow_long_cavity_is_not_sized_as_a_deep_short_one(deck, kmh, lengt
     scale on the template's response in each of the bundled model's sub-bands), read on the
     model's response table: the truth in its 95 % range, the depth within 50 % of it on the
     calibrated deck (measured 0.108 mm) and within 150 % on the light one (measured 0.29 mm: its
-    table's model error is calibrated at 0.20 against the calibrated deck's 0.15, which leaves more
+    table's model error is calibrated at 0.15 against the calibrated deck's 0.10, which leaves more
     of the ridge of equal response to deep short cavities)."""
     from ttbi_inspect.estimator import size
     from ttbi_inspect.model.store import find_model
@@ -609,6 +609,69 @@ def test_the_response_table_between_its_nodes_is_the_twins_response(kind, kmh, l
     assert len(model.sub_bands_hz) == 3
     assert np.all(np.abs(error[:2]) <= 0.08)
     assert abs(error[2]) <= 0.25
+
+
+@pytest.mark.physics
+def test_the_table_brought_to_a_pass_at_the_tables_own_conditions_is_the_table():
+    """table_at_pass.band_factors on a pass made as the table's nodes were (the bundled model's
+    scenario, its train's own start and a node's speed, all seven stations at 1 kHz, the template
+    and a node's defect at the table's reference place): the twin's scales are the table's, so
+    every factor is 1 (measured: to 2e-16; within 1e-6 allowed, for another processor's rounding
+    of the twin's runs against the stored table's)."""
+    from ttbi_inspect.estimator import locate, table_at_pass
+    from ttbi_inspect.estimator.measurement import Measurement
+    from ttbi_inspect.offline import cases, response_table
+    model = default_model()
+    kmh, length_m, depth_m = 130.0, 0.080, 0.7e-3
+    base = twin_runs.variant(response_table.table_base_of(cases.nominal_scenario(cases.DEFAULT_DECK, 1)), speed_kmh=kmh)
+    smooth = twin_runs.run_accel(base)
+    meas = Measurement(smooth.t_s, smooth.acc_mps2, [{"name": n, "position_m": float(x)}
+                                                     for n, x in zip(smooth.stations, smooth.station_x_m)])
+    x = model.reference_x_m
+    fitted = locate.Refinement(x, 0.01, 0.001, "cavity", 1.0, [1.0, 1.0, 1.0], [1e-3, 1e-3, 1e-3], 0.02, 1,
+                               np.array([x]), np.array([0.0]), template_x_m=x, shift_s=0.0)
+    factors = table_at_pass.band_factors(meas, base, scenario_kinematics(base), model, fitted, smooth.acc_mps2,
+                                         depth_m, length_m)
+    print(f"factors at the table's node {kmh} km/h, {1e3 * length_m:.0f} mm x {1e3 * depth_m:.1f} mm: {factors - 1.0} + 1")
+    assert len(factors) == 3
+    assert np.all(np.abs(factors - 1.0) <= 1e-6)
+
+
+@pytest.mark.physics
+@pytest.mark.parametrize("position_m, length_m, depth_m, kmh, stations", [
+    (4.0, 0.170, 0.6e-3, 155.0, [1, 2, 3, 4, 5, 6, 7]),
+    (3.0, 0.150, 0.5e-3, 150.0, [2, 4, 6]),
+])
+def test_a_cavity_near_a_support_is_sized_on_the_table_brought_to_its_pass(position_m, length_m, depth_m, kmh,
+                                                                            stations):
+    """A long cavity 3-4 m from a support of the light deck under one car (a real twin pass with a
+    rail profile and 0.02 m/s^2 noise, the speed told): read on the response table as it is (made
+    at 5.0 m with all seven stations) it came out about twice as deep, the truth outside its range
+    (measured 1.22 mm for 0.6 mm, 0.92 mm for 0.5 mm: the highest sub-band's scale is 40-55 %
+    above the table's at this place); read on the table brought to the pass by the twin's run of
+    the defect found (table_at_pass.py), the truth is inside its 95 % range and the depth within
+    20 % of it (measured 0.64 mm and 0.50 mm)."""
+    from ttbi_inspect.estimator import size
+    from ttbi_inspect.estimator.finder import estimate_pass
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+    deck = "paper_base_140kmh_rssi_quarter"
+    case = {"id": "near-support", "deck": deck, "cars": 1, "speed_kmh": kmh, "start_m": -3.0,
+            "profile": {"psd": "fra_class_5", "seed": 11, "wavelength_range_m": [3.0, 50.0]}, "stations": stations,
+            "noise_mps2": NOISE_MPS2, "noise_seed": 5, "bridge_off": None, "acceleration_mps2": 0.0, "prior": "exact",
+            "rssi": {"position_m": position_m, "length_m": length_m, "amplitude_m": -depth_m}}
+    nominal = cases.nominal_scenario(deck, 1)
+    model, _ = find_model(nominal)
+    est = estimate_pass(model, cases.measure(case, nominal), cases.prior_kinematics(case, nominal), 16.0, nominal)
+    ref = est.refinement
+    plain = size.estimate(model, ref.band_scales, ref.band_sigmas, ref.kind, est.train.strike_speed_mps(ref.x_m) * 3.6)
+    print(f"{1e3 * depth_m:.2f} mm x {1e3 * length_m:.0f} mm at {position_m} m: table {1e3 * plain.depth_m:.3f} mm "
+          f"{np.round(np.array(plain.depth_range_m) * 1e3, 3)}, at the pass {1e3 * est.size.depth_m:.3f} mm "
+          f"{np.round(np.array(est.size.depth_range_m) * 1e3, 3)}, factors {est.table_factors}")
+    assert est.kind == "cavity" and est.position_m == pytest.approx(position_m, abs=0.05)
+    assert plain.depth_m > 1.5 * depth_m and not plain.depth_range_m[0] <= depth_m <= plain.depth_range_m[1]
+    assert est.size.depth_m == pytest.approx(depth_m, rel=0.20)
+    assert est.size.depth_range_m[0] <= depth_m <= est.size.depth_range_m[1]
 
 
 @pytest.mark.physics

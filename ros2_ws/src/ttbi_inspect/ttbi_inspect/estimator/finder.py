@@ -10,7 +10,8 @@ positions are estimated from the deck accelerations first (kinematics.estimate_k
 ``train`` of None: from nothing but the train's layout). Then the twin's defect-free pass of that
 train is taken off the measurement (its deck ringing at sleeper passing scored up to 20 on
 defect-free tuning passes at 100 km/h and low noise, 3.5-5 once taken off); then the first stage
-(detect.py) and, where it finds an RSSI, the second (locate.py) and the size (size.py). Without a
+(detect.py) and, where it finds an RSSI, the second (locate.py) and the size (size.py, on the
+response table brought to the pass's place, stations and train: table_at_pass.py). Without a
 bridge model only the first stage runs, on the raw accelerations, with ``train`` as given; so it
 does with ``train_given`` (an axle counter's times, not a prior).
 
@@ -29,7 +30,7 @@ import numpy as np
 from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
-from . import detect, locate, size, twin_runs
+from . import detect, locate, table_at_pass, twin_runs
 from .kinematics import (LOW_BAND_HZ, TrainKinematics, estimate_kinematics, mid_pass_time_s,
                          scenario_kinematics, sleeper_spacing_m)
 from .measurement import Measurement
@@ -99,7 +100,7 @@ own start: a shift that was right left 31 % less (and of two candidate trains, t
 off left 48 % more), wrong ones 2-3 % less (a long cavity near a support, a bridge model off)."""
 
 
-def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> TrainKinematics:
+def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> tuple:
     """The kinematics of a pass whose RSSI rings the deck strongly (STRIKES_MIN_SCORE): the RSSI's
     response is not in the twin's defect-free pass the kinematics fit against, and pulls it (a
     long or deep one by a sleeper spacing or more). So:
@@ -124,7 +125,11 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        mid-pass);
     4. of those trains, and the best of them also whole sleeper spacings ahead or behind, the one
        whose twin's pass with the RSSI explains the record best (_sleeper_with_the_rssi; each
-       train's RSSI sought again from its strikes' times)."""
+       train's RSSI sought again from its strikes' times; the chosen train's fit is the pass's
+       second stage: its template was run at the RSSI's place, which the first stage's peak, the
+       start of another fit, is only within a few centimetres of).
+
+    Returns (that train, the second stage's fit of the RSSI with it in step 4, or None)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
     v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
@@ -153,13 +158,13 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
         fits.append(estimate_kinematics(cleaned, base, struck, run, keep=keep, half_width=0.0, min_score=0.0,
                                         speed_held_at_s=strike_time))
     candidates = [(t, _moved_with(fitted.x_m, struck, t)) for t in _distinct(fits)]
-    chosen, runs = _sleeper_with_the_rssi(meas, base, model, candidates, fitted.kind, run)
+    chosen, runs, chosen_fit = _sleeper_with_the_rssi(meas, base, model, candidates, fitted.kind, run)
     runs += sum(t.twin_runs for t in fits[1:])
     final = dataclasses.replace(chosen, twin_runs=final.twin_runs, note=final.note)
-    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + 1 + runs
+    final.twin_runs += train.twin_runs + struck.twin_runs + 2 + fitted.twin_runs + runs
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
-    return final
+    return final, chosen_fit
 
 
 def _distinct(trains: list) -> list:
@@ -181,7 +186,7 @@ def _moved_with(x_m: float, before: TrainKinematics, after: TrainKinematics) -> 
 
 
 def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, candidates: list, kind: str,
-                           run) -> tuple[TrainKinematics, int]:
+                           run) -> tuple:
     """Of the ``candidates`` [(train, where it places the RSSI, m)], and the best of them also whole
     sleeper spacings ahead or behind (the RSSI as many spacings along: its strikes then come at the
     same times), the one whose twin's pass explains the record best: least squares on the full
@@ -192,7 +197,9 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     does not: where on the span it rings them tells the spacings apart. Shifts of one spacing
     first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best; the best shift taken
     where it explains the record clearly better than the train's own start (SHIFT_MIN_GAIN). Two
-    twin runs per train tried. Returns (that train, the twin runs made)."""
+    twin runs per train tried. Returns (that train, the twin runs made, the second stage's fit of
+    the RSSI with that train: locate.refine's, its twin_runs 0, counted in the runs made; None where
+    no candidate holds the whole pass)."""
     spacing = sleeper_spacing_m(base)
     span_m = float(base["bridge"]["length_m"])
     fs = meas.sample_rate_hz
@@ -213,16 +220,16 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
                                half_width_m=half_width_m)
         runs += 2
         low = locate.bandpassed(meas.acc_mps2 - smooth, fs, below)
-        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand, fitted.x_m
+        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand, fitted
 
     # each candidate's own RSSI first (its strikes' times, sought as widely as the second stage
     # does), then its whole spacings
     first = [left_over(t, x, 0, locate.SEARCH_HALF_WIDTH_M) for t, x in candidates]
     first = [f for f in first if f is not None]
     if not first:
-        return candidates[0][0], runs
+        return candidates[0][0], runs, None
     here = min(first, key=lambda f: f[0])
-    _, train, x_rssi = here
+    train, x_rssi = here[1], here[2].x_m
     tried = {0: here}
     for k in (-1, 1):
         tried[k] = left_over(train, x_rssi, k, 0.5 * spacing)
@@ -238,7 +245,7 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     k = best_shift()
     if k != 0 and tried[k][0] > (1.0 - SHIFT_MIN_GAIN) * here[0]:
         k = 0
-    return tried[k][1], runs
+    return tried[k][1], runs, dataclasses.replace(tried[k][2], twin_runs=0)
 
 
 def _stages_one(model, meas, train, span_m, base, run):
@@ -262,9 +269,10 @@ def once_per_scenario(run):
     """``run`` (scenario -> AccelRecord) that runs each scenario once and hands out its record again
     when asked for the same scenario, or its first seconds when asked for the same run made shorter
     (_run_length; the records are only read): a pass's stages ask for some twin runs twice (the
-    chosen train's defect-free pass, in the sleeper check and again before the last first stage; 2
-    of 24 on a pass with a strong RSSI), and its kinematics fits the same reference pass at different
-    lengths (kinematics.reference_extent)."""
+    chosen train's defect-free pass, in the sleeper check and again before the last first stage; the
+    template where the second stage fitted it, in taking its response off the record
+    (locate.fitted_response) and in bringing the table to the pass (table_at_pass.py)), and its
+    kinematics fits the same reference pass at different lengths (kinematics.reference_extent)."""
     records = {}
 
     def run_once(scenario: dict):
@@ -302,16 +310,21 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     check_whole_pass(meas, train, span_m)
     smooth, det = _stages_one(model, meas, train, span_m, base, run)
     if estimate and det.score >= STRIKES_MIN_SCORE:
-        train = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det)
+        train, refitted = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det)
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
+    else:
+        refitted = None
     train = calibrated(train, model)
     est = PassEstimate(meas.stations, meas.sample_rate_hz, train, float(span_m), smooth is not None, det,
                        background_runs=0 if smooth is None else 1, background_mps2=smooth)
     if not det.present or base is None or not refine:
         return est
-    est.refinement = locate.refine_from_peaks(meas, det, base, train, model, run=run, smooth=smooth)
-    est.size = size.estimate(model, est.refinement.band_scales, est.refinement.band_sigmas, est.refinement.kind,
-                             train.strike_speed_mps(est.refinement.x_m) * 3.6)
+    # a pass refitted without its RSSI has its second stage from the refit's last step, where the
+    # template was run at the RSSI's place with this train; another's from the first stage's peaks
+    est.refinement = (refitted if refitted is not None else
+                      locate.refine_from_peaks(meas, det, base, train, model, run=run, smooth=smooth))
+    est.size, est.table_factors, runs = table_at_pass.estimate(meas, base, train, model, est.refinement, smooth, run)
+    est.refinement.twin_runs += runs
     return est
 
 

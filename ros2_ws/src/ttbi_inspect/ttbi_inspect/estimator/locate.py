@@ -64,6 +64,8 @@ class Refinement:
     twin_runs: int           # twin runs this stage made (the defect-free pass, if it made it, and the templates)
     x_grid_m: np.ndarray     # positions x1 + v tau of the shifts fitted (m)
     residual: np.ndarray     # the least-squares residual at each of them
+    template_x_m: float | None = None   # x1: where the template fitted is (m)
+    shift_s: float | None = None        # tau of the fit (s): x_m = template_x_m + v tau
 
 
 def _on_times(rec, t_s: np.ndarray) -> np.ndarray:
@@ -189,12 +191,24 @@ def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=t
 def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, fitted: Refinement,
                     smooth: np.ndarray, run=twin_runs.run_accel) -> np.ndarray:
     """The deck's response (m/s^2, the measurement's samples) to the template defect of ``fitted``'s
-    kind at its position, scaled by its fitted scale: the twin's run with it less the defect-free
-    one, in the full band."""
+    kind at its position, scaled by its fitted scale, in the full band: what the fit took the
+    measurement to hold, a D(t - tau), with D the twin's run with the template where the fit had
+    it (``fitted.template_x_m``: the run the fit made, which ``run`` hands out again where it keeps
+    its runs, finder.once_per_scenario) less the defect-free one."""
     amp = model.template_depth_m if fitted.kind == "bulge" else -model.template_depth_m
     rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
-                        [{"position_m": fitted.x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
-    return fitted.scale * (_on_times(rec, meas.t_s) - smooth)
+                        [{"position_m": fitted.template_x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
+    return fitted.scale * _shifted(_on_times(rec, meas.t_s) - smooth, meas.sample_rate_hz, fitted.shift_s)
+
+
+def defect_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, rssi: dict,
+                    smooth: np.ndarray, run=twin_runs.run_accel) -> np.ndarray:
+    """bp(R - S): what the RSSI ``rssi`` ({position_m, length_m, amplitude_m}) adds to the twin's
+    pass of ``train`` (the measurement's stations and samples, the model's band), ``smooth`` the
+    defect-free pass S (:func:`smooth_response`)."""
+    rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
+                        [rssi]))
+    return bandpassed(_on_times(rec, meas.t_s) - smooth, meas.sample_rate_hz, model.band_hz)
 
 
 MAX_STARTS = 3
@@ -227,7 +241,6 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
     fused set measured against the set's kind), None to let the fit's sign decide; ``half_width_m``:
     how far from x1_m the defect is sought (m)."""
     t_s, fs = meas.t_s, meas.sample_rate_hz
-    rate = twin_runs.twin_rate_hz(fs)
     v = train.strike_speed_mps(x1_m)
     L = float(base["bridge"]["length_m"])
     template_l = model.template_length_m
@@ -240,9 +253,8 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
 
     def template(x, amp):
         """bp(R - S) of the twin with the template defect at x (amplitude amp, m)."""
-        rec = run(_scenario(base, train, float(t_s[-1]), meas.stations, rate,
-                            [{"position_m": x, "length_m": template_l, "amplitude_m": amp}]))
-        return bandpassed(_on_times(rec, t_s) - smooth, fs, model.band_hz)
+        return defect_response(meas, base, train, model, {"position_m": x, "length_m": template_l, "amplitude_m": amp},
+                               smooth, run)
 
     amp0 = model.template_depth_m if kind == "bulge" else -model.template_depth_m
     d = template(x1, amp0)
@@ -267,4 +279,4 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
         x_sigma_stat_m=x_stat, kind="bulge" if amp0 > 0 else "cavity", scale=float(a[i]),
         band_scales=[float(b) for b in a_k], band_sigmas=[float(b) for b in sig_k],
         noise_sigma_mps2=float(np.sqrt(s2)), twin_runs=runs,
-        x_grid_m=x1 + v * taus, residual=r)
+        x_grid_m=x1 + v * taus, residual=r, template_x_m=x1, shift_s=float(taus[i]))

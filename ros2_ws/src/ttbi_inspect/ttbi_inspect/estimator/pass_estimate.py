@@ -20,7 +20,8 @@ from .size import RESOLVED_RANGE_RATIO, SizePosterior
 
 FALSE_ALARM_NOTE = ("threshold from defect-free twin runs with sensor noise (python -m ttbi_inspect.offline.tune); "
                     "docs/inspect.md states the false-alarm rate measured on held-out runs")
-SIZE_NOTE = ("depth and length: posterior medians on the twin's response table; ranges the shortest holding 95 %; "
+SIZE_NOTE = ("depth and length: posterior medians on the twin's response table, brought to the pass's place, stations "
+             "and train by the twin's run of the defect found (table_factors, per sub-band); ranges the shortest holding 95 %; "
              "depth_sigma_m half the 16-84 % interval; depth_resolved: the depth's range within a factor "
              f"{RESOLVED_RANGE_RATIO:g} (a wider one is what the deck's signals leave open: a cavity the wheel flies "
              "over gives nearly the same response at any greater depth)")
@@ -38,6 +39,7 @@ class PassEstimate:
     detection: Detection
     refinement: Refinement | None = None
     size: SizePosterior | None = None
+    table_factors: list | None = None     # c_k: the response table brought to this pass (table_at_pass.py)
     background_runs: int = 0              # twin runs of the background (0 or 1)
     background_mps2: np.ndarray | None = field(default=None, repr=False)
     """The twin's defect-free pass taken off (samples x stations), kept for a later refinement of
@@ -84,5 +86,7 @@ class PassEstimate:
             out["second_stage"] = {"position_sigma_stat_m": ref.x_sigma_stat_m, "scale": ref.scale,
                                    "band_scales": ref.band_scales, "band_sigmas": ref.band_sigmas,
                                    "noise_sigma_mps2": ref.noise_sigma_mps2,
+                                   "table_factors": None if self.table_factors is None else
+                                   [round(float(c), 4) for c in self.table_factors],
                                    "twin_runs": ref.twin_runs + self.background_runs, "size_note": SIZE_NOTE}
         return out

@@ -101,14 +101,17 @@ def _interpolators(model: FinderModel, kind: str) -> list:
     return _INTERPOLATORS[key][1]
 
 
-def predicted_scales(model: FinderModel, kind: str, speed_kmh: float, depth_m, length_m) -> np.ndarray:
+def predicted_scales(model: FinderModel, kind: str, speed_kmh: float, depth_m, length_m,
+                     band_factors=None) -> np.ndarray:
     """g_k(d, l; v, kind) on the grid of ``length_m`` x ``depth_m``: (lengths, depths, bands); the
-    speed held to the table's range."""
+    speed held to the table's range; ``band_factors``: c_k, the table brought to one pass's
+    conditions (table_at_pass.py), c_k g_k."""
     t = model.table(kind)
     v = float(np.clip(speed_kmh, t.speeds_kmh[0], t.speeds_kmh[-1]))
     ll, dd = np.meshgrid(np.log(length_m), np.log(depth_m), indexing="ij")
     pts = np.column_stack([np.full(ll.size, np.log(v)), ll.ravel(), dd.ravel()])
-    return np.stack([np.exp(f(pts)).reshape(ll.shape) for f in _interpolators(model, kind)], axis=-1)
+    g = np.stack([np.exp(f(pts)).reshape(ll.shape) for f in _interpolators(model, kind)], axis=-1)
+    return g if band_factors is None else g * np.asarray(band_factors, dtype=float)
 
 
 def _quantiles(grid: np.ndarray, p: np.ndarray, qs) -> list:
@@ -137,11 +140,11 @@ def shortest_range(grid: np.ndarray, p: np.ndarray, mass: float = RANGE_MASS) ->
 
 
 def negative_log_likelihood(model: FinderModel, a, sigma_a, kind: str, speed_kmh: float,
-                            floor: float | None = None) -> np.ndarray:
+                            floor: float | None = None, band_factors=None) -> np.ndarray:
     """-log p(a | d, l) on the length x depth grid (up to a constant); ``floor``: the scale floor
-    (default the model's)."""
+    (default the model's); ``band_factors``: the table at the pass's conditions (predicted_scales)."""
     depth_grid, length_grid = grids(model)
-    g = predicted_scales(model, kind, speed_kmh, depth_grid, length_grid)
+    g = predicted_scales(model, kind, speed_kmh, depth_grid, length_grid, band_factors)
     f = model.scale_floor if floor is None else floor
     var = np.asarray(sigma_a, dtype=float) ** 2 + (f * g) ** 2
     return 0.5 * np.sum((np.asarray(a, dtype=float) - g) ** 2 / var + np.log(var), axis=-1)
@@ -210,6 +213,8 @@ def posterior_of(nll: np.ndarray) -> np.ndarray:
     return p / p.sum()
 
 
-def estimate(model: FinderModel, a, sigma_a, kind: str, speed_kmh: float, floor: float | None = None) -> SizePosterior:
-    """Depth and length (m) with their uncertainties from the sub-band scales a (sigma_a)."""
-    return posterior_from(model, kind, negative_log_likelihood(model, a, sigma_a, kind, speed_kmh, floor))
+def estimate(model: FinderModel, a, sigma_a, kind: str, speed_kmh: float, floor: float | None = None,
+             band_factors=None) -> SizePosterior:
+    """Depth and length (m) with their uncertainties from the sub-band scales a (sigma_a);
+    ``band_factors``: the table at the pass's conditions (predicted_scales)."""
+    return posterior_from(model, kind, negative_log_likelihood(model, a, sigma_a, kind, speed_kmh, floor, band_factors))

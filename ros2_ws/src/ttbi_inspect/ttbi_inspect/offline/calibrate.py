@@ -84,7 +84,8 @@ def scale_floor_from(results: list, model) -> tuple:
     """(floor, its coverages): the smallest scale floor (SCALE_FLOOR_STEP steps up to
     SCALE_FLOOR_MAX) with which the true depths and lengths of the refined tuning cases lie in their
     95 % ranges in RANGE_COVERAGE of them, re-reading every case's sub-band scales with each
-    candidate floor; where none does, the floor with the most of them in range (the depth's 1-sigma
+    candidate floor (on the table brought to its pass by the factors its inspection measured,
+    table_at_pass.py); where none does, the floor with the most of them in range (the depth's 1-sigma
     coverage added as a tie-break; the smaller floor of equals). A larger floor than needed widens
     every range and pulls the medians to the prior's middle."""
     ref = refined(results)
@@ -94,7 +95,7 @@ def scale_floor_from(results: list, model) -> tuple:
         for r in ref:
             e, rssi = r["estimate"], r["case"]["rssi"]
             post = size.estimate(model, e["second_stage"]["band_scales"], e["second_stage"]["band_sigmas"], e["kind"],
-                                 e["speed_kmh"], floor=float(f))
+                                 e["speed_kmh"], floor=float(f), band_factors=e["second_stage"].get("table_factors"))
             d, length = abs(rssi["amplitude_m"]), rssi["length_m"]
             hits.append((abs(post.depth_m - d) <= post.depth_sigma_m,
                          post.depth_range_m[0] <= d <= post.depth_range_m[1],
