@@ -240,7 +240,7 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
     ``kind``: "cavity" or "bulge" to fit that kind's template only (fusion.py: every pass of a
     fused set measured against the set's kind), None to let the fit's sign decide; ``half_width_m``:
     how far from x1_m the defect is sought (m)."""
-    t_s, fs = meas.t_s, meas.sample_rate_hz
+    fs = meas.sample_rate_hz
     v = train.strike_speed_mps(x1_m)
     L = float(base["bridge"]["length_m"])
     template_l = model.template_length_m
