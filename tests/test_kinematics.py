@@ -174,6 +174,40 @@ def test_no_speed_told_the_ladder_finds_a_speed_the_ringing_time_misses():
     assert abs(train.x0_m - QUIET_FAST["start_m"]) < 0.10
 
 
+ACCELERATING_BETWEEN_RUNGS = {"id": "accelerating-between-rungs", "deck": "paper_calibrated_140kmh_rssi_quarter",
+                              "cars": 3, "speed_kmh": 169.7, "start_m": -4.07,
+                              "profile": {"psd": "fra_class_4", "seed": 1608202369, "wavelength_range_m": [3.0, 50.0]},
+                              "stations": [2, 4, 5, 6, 7], "noise_mps2": 0.0361, "noise_seed": 1553592463,
+                              "rssi": {"position_m": 12.486, "length_m": 0.022, "amplitude_m": 0.000361},
+                              "bridge_off": None, "acceleration_mps2": 0.5, "prior": "none"}
+
+
+@pytest.mark.parametrize("recentred", [True, False])
+def test_no_speed_told_the_ladders_best_is_searched_again_about_its_own_speed(monkeypatch, recentred):
+    """Three cars accelerating at +0.5 m/s^2 from 169.7 km/h over a weak short bulge (a first-stage
+    score of 8.5: the strikes do not set the speed), five stations, 0.036 m/s^2 noise on the
+    roughest rail, no speed told: the ladder's rungs at 160.9 and 181.4 km/h each fitted a speed
+    change at the end of its range, and the better, braking at -1.0 m/s^2 from 177.6 km/h, put the
+    train 1.0 m behind. Searched again about that fit's own speed at mid-pass (LADDER_RECENTRED),
+    the train is within 0.10 m (measured 0.08 m; without it 1.0 m, which the second case checks).
+    The speed change this record tells is not the train's (-0.5 against +0.5 m/s^2, the speed
+    1.0 % off at mid-pass; a fit started at the truth finds the same): docs/inspect.md, "Limits"."""
+    from ttbi_inspect.estimator import kinematics
+    from ttbi_inspect.offline import cases
+
+    monkeypatch.setattr(kinematics, "LADDER_RECENTRED", recentred)
+    case = ACCELERATING_BETWEEN_RUNGS
+    nominal = cases.nominal_scenario(case["deck"], case["cars"])
+    train = estimate_kinematics(cases.measure(case, nominal), nominal, None)
+    error_m = train.x0_m - case["start_m"]
+    print(f"recentred {recentred}: {train.speed_mps * 3.6:.2f} km/h, {train.acceleration_mps2:+.2f} m/s^2, leading axle "
+          f"{error_m:+.3f} m, score {train.score:.1f}")
+    if recentred:
+        assert abs(error_m) < 0.10
+    else:
+        assert abs(error_m) > 0.5
+
+
 @pytest.mark.parametrize("case, before", [(BRAKING_ONE_CAR, "-0.43 % at mid-pass, the train 0.28 m off"),
                                           (SHORT_BULGE, "the train and the bulge 0.56 m off")])
 def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):

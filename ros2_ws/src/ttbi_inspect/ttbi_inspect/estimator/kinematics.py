@@ -84,6 +84,14 @@ ENVELOPE_BIAS = 1.035
 calibrated deck, one car on the light deck, 60-200 km/h, 0.005-0.05 m/s^2 noise, 3-7 stations):
 the deck rings a little before the first axle enters and after the last leaves. Times 1.035,
 it is centred on the defect-free passes (LADDER_ENVELOPE_RANGE holds the rest)."""
+LADDER_RECENTRED = True
+"""With no speed given, the ladder's best fit is searched once more about its own speed at
+mid-pass (a reference run there, +-COARSE_HALF_WIDTH, speed changes too), and that search's best
+kept where it fits better: a rung's reference warped 5 % to reach the train fits it worse than
+one at its speed (three cars accelerating at +0.5 m/s^2 from 169.7 km/h, between rungs at 160.9
+and 181.4 km/h: the better rung's fit, braking at -1.0 m/s^2 from 177.6 km/h and 1.0 m behind,
+scored 23.6; searched again about its 174.1 km/h at mid-pass, -0.44 m/s^2 from 171.3 km/h and
+0.055 m behind, 27.5)."""
 COARSE_STEP = 0.001
 FINE_HALF_WIDTH = 0.006
 FINE_STEP = 0.0001
@@ -590,6 +598,14 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
         found = [f for f in fits if f[0] is not None]
         v, a, x0, peaks, bands, _ = max(found, key=lambda f: _match_score(f[3], meas, f[4])) if found else fits[-1]
         _check_recognised(v, peaks, bands, meas, duration, min_score)
+        if LADDER_RECENTRED:
+            v_mid = v + a * mid_pass_time_s(span_m, x0, geometry.axle_offsets_m, v, duration)
+            again = _coarse_fit(v_mid, COARSE_HALF_WIDTH, **dict(coarse, x_guess=min(x0, 0.0), a=0.0))
+            runs += 1
+            if again[0] is not None:
+                found.append(again)
+                if _match_score(again[3], meas, again[4]) > _match_score(peaks, meas, bands):
+                    v, a, x0, peaks, bands, _ = again
         at_rest = [f[5] for f in found if f[5] is not None and f[5][0] is not None]
         constant = max(at_rest, key=lambda f: _match_score(f[3], meas, f[4])) if at_rest else None
     elif half_width is None or half_width > 0.0:
