@@ -90,8 +90,8 @@ mid-pass (a reference run there, +-COARSE_HALF_WIDTH, speed changes too), and th
 kept where it fits better: a rung's reference warped 5 % to reach the train fits it worse than
 one at its speed (three cars accelerating at +0.5 m/s^2 from 169.7 km/h, between rungs at 160.9
 and 181.4 km/h: the better rung's fit, braking at -1.0 m/s^2 from 177.6 km/h and 1.0 m behind,
-scored 23.6; searched again about its 174.1 km/h at mid-pass, -0.44 m/s^2 from 171.3 km/h and
-0.055 m behind, 27.5)."""
+scored 23.6; searched again about its 174.1 km/h at mid-pass, -0.50 m/s^2 from 171.5 km/h and
+0.08 m behind, 27.5; tests/test_kinematics.py)."""
 COARSE_STEP = 0.001
 FINE_HALF_WIDTH = 0.006
 FINE_STEP = 0.0001

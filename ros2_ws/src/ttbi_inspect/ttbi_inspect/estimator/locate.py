@@ -180,12 +180,24 @@ def _scenario(base, train: TrainKinematics, t_end_s: float, stations, rate, rssi
                              acceleration_mps2=train.acceleration_mps2)
 
 
+def _pass_run(meas: Measurement, base: dict, train: TrainKinematics, rssi: list, run) -> np.ndarray:
+    """The twin's pass of ``train`` with the RSSIs ``rssi`` (m/s^2) at the measurement's stations and
+    times."""
+    return _on_times(run(_scenario(base, train, float(meas.t_s[-1]), meas.stations,
+                                   twin_runs.twin_rate_hz(meas.sample_rate_hz), rssi)), meas.t_s)
+
+
+def template_rssi(model: FinderModel, kind: str, x_m: float) -> dict:
+    """The model's template defect of ``kind`` ("cavity" or "bulge") centred at ``x_m`` (m)."""
+    amp = model.template_depth_m if kind == "bulge" else -model.template_depth_m
+    return {"position_m": x_m, "length_m": model.template_length_m, "amplitude_m": amp}
+
+
 def smooth_response(meas: Measurement, base: dict, train: TrainKinematics, run=twin_runs.run_accel) -> np.ndarray:
     """The twin's defect-free pass (m/s^2) of ``train`` at the measurement's stations and times:
     what the train does to a smooth rail (its sleeper passing included), taken off before both
     stages."""
-    return _on_times(run(_scenario(base, train, float(meas.t_s[-1]), meas.stations,
-                                   twin_runs.twin_rate_hz(meas.sample_rate_hz), [])), meas.t_s)
+    return _pass_run(meas, base, train, [], run)
 
 
 def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, fitted: Refinement,
@@ -195,10 +207,8 @@ def fitted_response(meas: Measurement, base: dict, train: TrainKinematics, model
     measurement to hold, a D(t - tau), with D the twin's run with the template where the fit had
     it (``fitted.template_x_m``: the run the fit made, which ``run`` hands out again where it keeps
     its runs, finder.once_per_scenario) less the defect-free one."""
-    amp = model.template_depth_m if fitted.kind == "bulge" else -model.template_depth_m
-    rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
-                        [{"position_m": fitted.template_x_m, "length_m": model.template_length_m, "amplitude_m": amp}]))
-    return fitted.scale * _shifted(_on_times(rec, meas.t_s) - smooth, meas.sample_rate_hz, fitted.shift_s)
+    excess = _pass_run(meas, base, train, [template_rssi(model, fitted.kind, fitted.template_x_m)], run) - smooth
+    return fitted.scale * _shifted(excess, meas.sample_rate_hz, fitted.shift_s)
 
 
 def defect_response(meas: Measurement, base: dict, train: TrainKinematics, model: FinderModel, rssi: dict,
@@ -206,9 +216,7 @@ def defect_response(meas: Measurement, base: dict, train: TrainKinematics, model
     """bp(R - S): what the RSSI ``rssi`` ({position_m, length_m, amplitude_m}) adds to the twin's
     pass of ``train`` (the measurement's stations and samples, the model's band), ``smooth`` the
     defect-free pass S (:func:`smooth_response`)."""
-    rec = run(_scenario(base, train, float(meas.t_s[-1]), meas.stations, twin_runs.twin_rate_hz(meas.sample_rate_hz),
-                        [rssi]))
-    return bandpassed(_on_times(rec, meas.t_s) - smooth, meas.sample_rate_hz, model.band_hz)
+    return bandpassed(_pass_run(meas, base, train, [rssi], run) - smooth, meas.sample_rate_hz, model.band_hz)
 
 
 MAX_STARTS = 3
@@ -251,13 +259,12 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
         runs = 1
     y = bandpassed(meas.acc_mps2 - smooth, fs, model.band_hz)
 
-    def template(x, amp):
-        """bp(R - S) of the twin with the template defect at x (amplitude amp, m)."""
-        return defect_response(meas, base, train, model, {"position_m": x, "length_m": template_l, "amplitude_m": amp},
-                               smooth, run)
+    def template(x, kind_tried):
+        """bp(R - S) of the twin with the template defect of ``kind_tried`` at x."""
+        return defect_response(meas, base, train, model, template_rssi(model, kind_tried, x), smooth, run)
 
-    amp0 = model.template_depth_m if kind == "bulge" else -model.template_depth_m
-    d = template(x1, amp0)
+    kind_fitted = "bulge" if kind == "bulge" else "cavity"
+    d = template(x1, kind_fitted)
     runs += 1
     taus, a, r = fit_shift_scale(y, d, fs, half_width_m / v)
     i = int(np.argmin(r))
@@ -265,8 +272,8 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
         # a bulge: its deck response per mm is larger than a cavity's (6.6 x at 1 mm, 60 mm,
         # 140 km/h on the twin), so the scale is measured against a bulge template
         x1 = float(np.clip(x1 + v * taus[i], template_l, L - template_l))
-        amp0 = model.template_depth_m
-        d = template(x1, amp0)
+        kind_fitted = "bulge"
+        d = template(x1, kind_fitted)
         runs += 1
         taus, a, r = fit_shift_scale(y, d, fs, min(0.1, half_width_m) / v)
         i = int(np.argmin(r))
@@ -276,7 +283,7 @@ def refine(meas: Measurement, x1_m: float, base: dict, train: TrainKinematics, m
     return Refinement(
         x_m=float(x1 + v * taus[i]),
         x_sigma_m=position_sigma(x_stat, v, model.position_stat_factor, model.position_floor_m),
-        x_sigma_stat_m=x_stat, kind="bulge" if amp0 > 0 else "cavity", scale=float(a[i]),
+        x_sigma_stat_m=x_stat, kind=kind_fitted, scale=float(a[i]),
         band_scales=[float(b) for b in a_k], band_sigmas=[float(b) for b in sig_k],
         noise_sigma_mps2=float(np.sqrt(s2)), twin_runs=runs,
         x_grid_m=x1 + v * taus, residual=r, template_x_m=x1, shift_s=float(taus[i]))

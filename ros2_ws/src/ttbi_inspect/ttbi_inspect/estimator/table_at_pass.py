@@ -53,9 +53,8 @@ def band_factors(meas: Measurement, base: dict, train: TrainKinematics, model: F
     ``fitted.x_m`` on this pass: one twin run with it (the template's run is made again only where
     ``run`` does not keep it: finder.once_per_scenario does)."""
     sign = 1.0 if fitted.kind == "bulge" else -1.0
-    template = locate.defect_response(meas, base, train, model, {
-        "position_m": fitted.template_x_m, "length_m": model.template_length_m,
-        "amplitude_m": sign * model.template_depth_m}, smooth, run)
+    template = locate.defect_response(meas, base, train, model,
+                                      locate.template_rssi(model, fitted.kind, fitted.template_x_m), smooth, run)
     defect = locate.defect_response(meas, base, train, model, {
         "position_m": fitted.x_m, "length_m": float(length_m), "amplitude_m": sign * float(depth_m)}, smooth, run)
     twin, _, _ = locate.band_scales(defect, template, meas.sample_rate_hz, 0.0, model.sub_bands_hz,
