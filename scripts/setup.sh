@@ -224,8 +224,9 @@ else
 fi
 
 # --- 5. numba kernels -----------------------------------------------------------------------------
-# Compile the STM kernels into the cache (NUMBA_CACHE_DIR, default .venv/numba-cache) once, so no
-# node or study case compiles them in its first step (ttbi_contact/runner/warm_kernels.py); again only
+# Compile the STM kernels and the finder's comb into the cache (NUMBA_CACHE_DIR, default
+# .venv/numba-cache) once, so no node or study case compiles them in its first step
+# (ttbi_contact/runner/warm_kernels.py, ttbi_inspect/estimator/comb_kernel.py); again only
 # when a module with a kernel, numba, numpy or Python changed (after editing a kernel module,
 # run scripts/setup.sh before timing anything, or a caller may still hold the old callee).
 export NUMBA_CACHE_DIR="${NUMBA_CACHE_DIR:-$VENV/numba-cache}"
@@ -247,9 +248,9 @@ else
     # Only this project's entries (one folder per package, ttbi_*): the folder may be shared.
     mkdir -p "$NUMBA_CACHE_DIR"
     rm -rf "$NUMBA_CACHE_DIR"/ttbi_*
-    say "numba kernels: compiling (python -m ttbi_contact.runner.warm_kernels)"
-    if ! with_heartbeat "numba kernels" "$log" bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.runner.warm_kernels' _ "$REPO_ROOT"; then
-        fail "compiling the numba kernels (python -m ttbi_contact.runner.warm_kernels)" "$log"
+    say "numba kernels: compiling (python -m ttbi_contact.runner.warm_kernels; python -m ttbi_inspect.estimator.comb_kernel)"
+    if ! with_heartbeat "numba kernels" "$log" bash -c 'source "$1/scripts/env.sh" && python -m ttbi_contact.runner.warm_kernels && python -m ttbi_inspect.estimator.comb_kernel' _ "$REPO_ROOT"; then
+        fail "compiling the numba kernels (python -m ttbi_contact.runner.warm_kernels; python -m ttbi_inspect.estimator.comb_kernel)" "$log"
     fi
     printf '%s\n' "$kernel_hash" >"$KERNEL_STAMP"
     say "numba kernels: compiled ($((SECONDS - start)) s, log $log)"

@@ -276,6 +276,27 @@ def test_comb_of_strikes_partly_outside_the_record_is_its_definition():
     assert c[3] == 0.0
 
 
+def test_compiled_comb_equals_the_numpy_sum_over_the_axles():
+    """The compiled comb (comb_kernel) against the numpy expression it replaced, on a three-car
+    train's 12 axles, 7 stations and 2000 candidate positions, some strikes before or after the
+    record and some never: equal to 1e-13 relative (numpy sums pairwise, the kernel in order;
+    measured 1.2e-15)."""
+    rng = np.random.default_rng(23)
+    fs, n, n_st, w = 1000.0, 5000, 7, 30
+    bp = rng.normal(0.0, 1.0, (n, n_st))
+    strikes = rng.uniform(-0.5, 5.5, (2000, 12))
+    strikes[rng.random(strikes.shape) < 0.05] = np.nan
+    k = np.clip(np.rint(np.nan_to_num(strikes, nan=-1e9) * fs), -w, n).astype(np.int64) + w
+    padded = np.concatenate([np.zeros((w, n_st)), bp, np.zeros((w, n_st))])
+    total, count = np.zeros((k.shape[0], w, n_st)), np.zeros((k.shape[0], w))
+    for axle in range(k.shape[1]):
+        idx = k[:, axle, None] + np.arange(w)[None, :]
+        total += padded[idx]
+        count += (idx >= w) & (idx < n + w)
+    expected = np.sum(total ** 2 / np.maximum(count, 1.0)[..., None], axis=(1, 2))
+    np.testing.assert_allclose(detect.coherent_comb(bp, 0.0, fs, strikes, w / fs), expected, rtol=1e-13, atol=0.0)
+
+
 @pytest.mark.physics
 def test_noise_as_the_node_draws_it():
     acc = np.zeros((3, 4))

@@ -49,7 +49,8 @@ _MERGE_TOL_M = 1e-6
 
 
 class _Assembler:
-    """COO triplets for M, C and K."""
+    """COO triplets for M, C and K, kept in plain lists in the order they are added (duplicates
+    are summed in that order when a matrix is made)."""
 
     def __init__(self):
         self.rows = {"M": [], "C": [], "K": []}
@@ -57,29 +58,43 @@ class _Assembler:
         self.vals = {"M": [], "C": [], "K": []}
 
     def add_block(self, which: str, dofs, block: np.ndarray) -> None:
-        dofs = np.asarray(dofs)
-        keep = dofs >= 0
-        d = dofs[keep]
-        b = np.asarray(block)[np.ix_(keep, keep)]
-        self.rows[which].append(np.repeat(d, d.size))
-        self.cols[which].append(np.tile(d, d.size))
-        self.vals[which].append(b.ravel())
+        """A square element block on ``dofs`` (-1: a fixed DOF, its rows and columns left out)."""
+        keep = [i for i, d in enumerate(dofs) if d >= 0]
+        d = [int(dofs[i]) for i in keep]
+        b = np.asarray(block, dtype=float).tolist()
+        rows, cols, vals = self.rows[which], self.cols[which], self.vals[which]
+        for a, i in zip(keep, d):
+            row = b[a]
+            rows.extend([i] * len(d))
+            cols.extend(d)
+            vals.extend([row[c] for c in keep])
 
     def add_link(self, i: int, j: int, k: float, c: float) -> None:
-        """Spring k (N/m) and dashpot c (N s/m) between DOF i and DOF j (j = -1: ground)."""
-        block = np.array([[1.0, -1.0], [-1.0, 1.0]])
-        self.add_block("K", [i, j], k * block)
-        self.add_block("C", [i, j], c * block)
+        """Spring k (N/m) and dashpot c (N s/m) between DOF i and DOF j (j = -1: ground): the
+        block [[1, -1], [-1, 1]] times k into K and times c into C."""
+        i, j = int(i), int(j)
+        for which, value in (("K", float(k)), ("C", float(c))):
+            if i >= 0 and j >= 0:
+                self.rows[which].extend((i, i, j, j))
+                self.cols[which].extend((i, j, i, j))
+                self.vals[which].extend((value, -value, -value, value))
+            elif max(i, j) >= 0:
+                self.rows[which].append(max(i, j))
+                self.cols[which].append(max(i, j))
+                self.vals[which].append(value)
 
     def add_mass(self, i: int, m: float) -> None:
-        self.add_block("M", [i], np.array([[m]]))
+        """A lumped mass m (kg) on DOF i."""
+        self.rows["M"].append(int(i))
+        self.cols["M"].append(int(i))
+        self.vals["M"].append(float(m))
 
     def matrix(self, which: str, n: int) -> sp.csr_matrix:
         if not self.rows[which]:
             return sp.csr_matrix((n, n))
-        r = np.concatenate(self.rows[which])
-        c = np.concatenate(self.cols[which])
-        v = np.concatenate(self.vals[which])
+        r = np.asarray(self.rows[which], dtype=np.int64)
+        c = np.asarray(self.cols[which], dtype=np.int64)
+        v = np.asarray(self.vals[which], dtype=float)
         return sp.csr_matrix(sp.coo_matrix((v, (r, c)), shape=(n, n)))
 
 

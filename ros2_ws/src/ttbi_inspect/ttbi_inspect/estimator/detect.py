@@ -35,6 +35,7 @@ import numpy as np
 from scipy import signal
 
 from ..model.finder_model import FinderModel
+from .comb_kernel import comb_energy
 from .kinematics import ACCELERATIONS_MPS2, TrainKinematics, mid_pass_time_s
 
 
@@ -82,20 +83,13 @@ def coherent_comb(bp: np.ndarray, t0_s: float, fs_hz: float, strike_t_s: np.ndar
     delays, the matched filter of Turin 1960 with the pulse estimated from the data).
     Strikes outside the record are left out of the average: the record is read with w zeros
     before and after it (w the window's samples), and each sample's count of axles is of those
-    inside. With S_x the sum over the axles (count N_x), N_x mean^2 = S_x^2 / N_x."""
+    inside. With S_x the sum over the axles (count N_x), N_x mean^2 = S_x^2 / N_x (comb_kernel)."""
     n, n_st = bp.shape
     w = max(1, int(round(ring_s * fs_hz)))
     k = np.rint((np.nan_to_num(strike_t_s, nan=-1e9) - t0_s) * fs_hz)
     k = np.clip(k, -w, n).astype(np.int64) + w                          # X, N: into the padded record
     padded = np.concatenate([np.zeros((w, n_st)), bp, np.zeros((w, n_st))])
-    window = np.arange(w)
-    total = np.zeros((k.shape[0], w, n_st))                             # X, W, S: sum over the axles
-    count = np.zeros((k.shape[0], w))                                   # X, W: axles inside the record
-    for axle in range(k.shape[1]):
-        idx = k[:, axle, None] + window[None, :]
-        total += padded[idx]
-        count += (idx >= w) & (idx < n + w)
-    return np.sum(total ** 2 / np.maximum(count, 1.0)[..., None], axis=(1, 2))
+    return comb_energy(padded, np.ascontiguousarray(k), w, n)
 
 
 def comb_dof(model: FinderModel, fs_hz: float, stations: int) -> int:
