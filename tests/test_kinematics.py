@@ -223,6 +223,39 @@ def test_no_speed_told_a_strong_rssi_leaves_the_train_where_it_is(case, before):
     assert estimate["position_m"] == pytest.approx(case["rssi"]["position_m"], abs=0.05)
 
 
+CAVITY_FITTED_SLOW = {"id": "cavity-fitted-slow", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                      "speed_kmh": 167.0, "start_m": -4.279,
+                      "profile": {"psd": "fra_class_5", "seed": 1827167391, "wavelength_range_m": [3.0, 50.0]},
+                      "stations": [2, 3, 4, 7], "noise_mps2": 0.0318, "noise_seed": 263277104,
+                      "rssi": {"position_m": 7.471, "length_m": 0.087, "amplitude_m": -0.001141},
+                      "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
+
+
+@pytest.mark.parametrize("at_their_speed", [True, False])
+def test_no_speed_told_the_strikes_are_sought_at_their_own_speed(monkeypatch, at_their_speed):
+    """A 1.14 mm x 87 mm cavity under one car at 167 km/h, four stations, 0.032 m/s^2 noise, no speed
+    told: the ladder's best fit, 155.9 km/h (6.7 % slow), left the strikes unaligned (a first-stage
+    score of 4.6, below detection), so nothing looked at them. Their own speed sought about that
+    fit's (finder._strikes_at_their_speed: 167.07 km/h, a score of 17.5 there) sends the pass to
+    the refit without the RSSI: the speed within 0.3 %, the train within 0.10 m and the cavity
+    found within 0.05 m (measured 0.04 %, 0.002 m and 0.023 m). Without it (the second case) the
+    speed stays more than 5 % off and the cavity is not found."""
+    from ttbi_inspect.estimator import finder
+
+    if not at_their_speed:
+        monkeypatch.setattr(finder, "_strikes_at_their_speed", lambda model, meas, train, span_m, smooth, det: (train, det))
+    errors, estimate = _finder_on(CAVITY_FITTED_SLOW)
+    print(f"at their speed {at_their_speed}: speed at mid-pass {100 * errors['speed_error']:+.3f} %, leading axle "
+          f"{errors['x0_error_m']:+.3f} m, score {estimate['score']:.1f}, RSSI at {estimate['position_m']} m (true 7.471 m)")
+    if at_their_speed:
+        _assert_within_the_aims(errors)
+        assert estimate["rssi_present"] and estimate["kind"] == "cavity"
+        assert estimate["position_m"] == pytest.approx(7.471, abs=0.05)
+    else:
+        assert abs(errors["speed_error"]) > 0.05
+        assert not estimate["rssi_present"]
+
+
 BRAKING_THREE_CARS = {"id": "braking-three-cars", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 3,
                       "speed_kmh": 77.9, "start_m": -3.682, "profile": {"psd": "german_high_speed_low",
                                                                         "seed": 55109139,

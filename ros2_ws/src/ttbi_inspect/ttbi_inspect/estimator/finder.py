@@ -100,7 +100,7 @@ own start: a shift that was right left 31 % less (and of two candidate trains, t
 off left 48 % more), wrong ones 2-3 % less (a long cavity near a support, a bridge model off)."""
 
 
-def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) -> tuple:
+def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det, det_train=None) -> tuple:
     """The kinematics of a pass whose RSSI rings the deck strongly (STRIKES_MIN_SCORE): the RSSI's
     response is not in the twin's defect-free pass the kinematics fit against, and pulls it (a
     long or deep one by a sleeper spacing or more). So:
@@ -129,7 +129,9 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
        second stage: its template was run at the RSSI's place, which the first stage's peak, the
        start of another fit, is only within a few centimetres of).
 
-    Returns (that train, the second stage's fit of the RSSI with it in step 4, or None)."""
+    ``det_train``: the train the first stage's ``det`` was made with, where not ``train``
+    (_strikes_at_their_speed). Returns (that train, the second stage's fit of the RSSI with it in
+    step 4, or None)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
     excess = meas.acc_mps2 - smooth
     v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
@@ -140,7 +142,7 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     half = 0.5 * sleeper_spacing_m(base)
     window = (x0 - half, x0 + half) if abs(v / train.speed_mps - 1.0) <= CLEANED_HALF_WIDTH else None
     struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, a),
-                                 run, keep=strike_masks(train, det.x_m, meas.t_s), half_width=0.0,
+                                 run, keep=strike_masks(det_train or train, det.x_m, meas.t_s), half_width=0.0,
                                  x0_window_m=window, **refit)
     check_whole_pass(meas, struck, span_m)
     smooth, det = _stages_one(model, meas, struck, span_m, base, run)
@@ -165,6 +167,30 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det) 
     final.note += "; refitted without the RSSI's response (its strikes' speed, the template fitted to it)"
     check_whole_pass(meas, final, span_m)
     return final, chosen_fit
+
+
+def _strikes_at_their_speed(model, meas, train, span_m, smooth, det) -> tuple:
+    """With no speed told, a first fit whose RSSI does not ring the deck strongly at its speed
+    (below STRIKES_MIN_SCORE): the strikes' own speed and speed change sought as
+    _refit_without_the_rssi seeks them (detect.strikes_kinematics, +-STRIKES_HALF_WIDTH_NO_PRIOR),
+    and the first stage with the train at them, the train where the first fit had it at mid-pass.
+    A strong RSSI pulls the fit of a train whose speed nothing told off its speed, and the strikes
+    of a fit off by more than the comb's window do not line up (measured: a 1.14 mm x 87 mm cavity
+    under one car at 167 km/h, fitted at 155.9 km/h, scored 4.6; its strikes lined up at 167.07
+    km/h and scored 17.5 there). Returns (the train, the detection) at the strikes' speed where it
+    scores at least STRIKES_MIN_SCORE, else (train, det). No twin run: the first fit's defect-free
+    pass stays taken off."""
+    excess = meas.acc_mps2 - smooth
+    v, a, _ = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
+                                        half_width=STRIKES_HALF_WIDTH_NO_PRIOR)
+    if v == train.speed_mps and a == train.acceleration_mps2:
+        return train, det
+    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps,
+                            float(meas.t_s[-1] - meas.t_s[0]))
+    x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
+    moved = dataclasses.replace(train, speed_mps=float(v), x0_m=float(x0), acceleration_mps2=float(a))
+    at_strikes = detect.detect(meas.t_s, meas.sample_rate_hz, excess, moved, span_m, model)
+    return (moved, at_strikes) if at_strikes.score >= STRIKES_MIN_SCORE else (train, det)
 
 
 def _distinct(trains: list) -> list:
@@ -297,7 +323,8 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     this process by default; each scenario once: once_per_scenario). ``train_given``: ``train`` is
     exact (an axle counter's), not a prior: it is not estimated. Where the first stage finds a
     strong RSSI, its strikes set the train's speed and the start is fitted again without them
-    (STRIKES_MIN_SCORE)."""
+    (STRIKES_MIN_SCORE); with no speed told, also where it finds one only at the strikes' own speed
+    (_strikes_at_their_speed)."""
     estimate = base is not None and not train_given
     run = once_per_scenario(run)
     if base is not None:
@@ -309,8 +336,11 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
         raise ScenarioError("--speed-kmh", None, "a speed and axle positions, or a scenario with the bridge model")
     check_whole_pass(meas, train, span_m)
     smooth, det = _stages_one(model, meas, train, span_m, base, run)
+    det_train = train
+    if estimate and prior is None and det.score < STRIKES_MIN_SCORE:
+        det_train, det = _strikes_at_their_speed(model, meas, train, span_m, smooth, det)
     if estimate and det.score >= STRIKES_MIN_SCORE:
-        train, refitted = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det)
+        train, refitted = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det, det_train)
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
     else:
         refitted = None
