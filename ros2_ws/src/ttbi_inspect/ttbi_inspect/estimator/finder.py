@@ -100,6 +100,14 @@ own start: a shift that was right left 31 % less (and of two candidate trains, t
 off left 48 % more), wrong ones 2-3 % less (a long cavity near a support, a bridge model off)."""
 
 
+def _start_kept_at_mid_pass(train: TrainKinematics, v_mps: float, a_mps2: float, span_m: float,
+                            duration_s: float) -> float:
+    """The leading axle's start (m) of a train at speed v_mps and speed change a_mps2 that is where
+    ``train`` is at mid-pass (kinematics.mid_pass_time_s: the time its fit is surest of)."""
+    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration_s)
+    return train.x0_m + (train.speed_mps - v_mps) * t_mid + 0.5 * (train.acceleration_mps2 - a_mps2) * t_mid ** 2
+
+
 def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det, det_train=None) -> tuple:
     """The kinematics of a pass whose RSSI rings the deck strongly (STRIKES_MIN_SCORE): the RSSI's
     response is not in the twin's defect-free pass the kinematics fit against, and pulls it (a
@@ -137,8 +145,7 @@ def _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det, 
     v, a, told = detect.strikes_kinematics(meas.t_s, meas.sample_rate_hz, excess, train, span_m, model,
                                            half_width=STRIKES_HALF_WIDTH if train.prior else STRIKES_HALF_WIDTH_NO_PRIOR)
     refit = {"held_acceleration_mps2": a, "min_score": 0.0}
-    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps, duration)
-    x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
+    x0 = _start_kept_at_mid_pass(train, v, a, span_m, duration)
     half = 0.5 * sleeper_spacing_m(base)
     window = (x0 - half, x0 + half) if abs(v / train.speed_mps - 1.0) <= CLEANED_HALF_WIDTH else None
     struck = estimate_kinematics(meas, base, TrainKinematics(v, x0, train.axle_offsets_m, a),
@@ -185,9 +192,7 @@ def _strikes_at_their_speed(model, meas, train, span_m, smooth, det) -> tuple:
                                         half_width=STRIKES_HALF_WIDTH_NO_PRIOR)
     if v == train.speed_mps and a == train.acceleration_mps2:
         return train, det
-    t_mid = mid_pass_time_s(span_m, train.x0_m, train.axle_offsets_m, train.speed_mps,
-                            float(meas.t_s[-1] - meas.t_s[0]))
-    x0 = train.x0_m + (train.speed_mps - v) * t_mid + 0.5 * (train.acceleration_mps2 - a) * t_mid ** 2
+    x0 = _start_kept_at_mid_pass(train, v, a, span_m, float(meas.t_s[-1] - meas.t_s[0]))
     moved = dataclasses.replace(train, speed_mps=float(v), x0_m=float(x0), acceleration_mps2=float(a))
     at_strikes = detect.detect(meas.t_s, meas.sample_rate_hz, excess, moved, span_m, model)
     return (moved, at_strikes) if at_strikes.score >= STRIKES_MIN_SCORE else (train, det)
