@@ -537,6 +537,12 @@ class TrackBridgeModel:
         return list(loaded_bridge_modes(self, n_modes).frequencies_Hz)
 
     # ------------------------------------------------------------------ sensors
+    def station_reading(self) -> tuple[np.ndarray, np.ndarray]:
+        """(the DOF each sensor station reads, 1.0 where it has one and 0.0 where not): a
+        station's acceleration is a[DOF] times that (sensor_readings; solver.compiled_run in
+        ttbi_contact reads them so)."""
+        return self._station_read, self._station_free
+
     def sensor_readings(self, t_s: float | None = None) -> dict:
         """Committed-state readings: deck acceleration (m/s^2, up) and displacement (m, up) per
         station, ballast-deck interface force (N, downward, dead load included).

@@ -9,7 +9,8 @@ case of a study would carry the cost, so setup compiles them here: it runs the c
 use them (static start, coarse steps, then fine steps with wide detection zones over the RSSI
 of the default scenario, once as one compiled call per step and once through the subsystems'
 methods, a few steps of a train longer than its modelled track on each path, and the figure-6
-contact path) with the argument types of the real runs;
+contact path, and the default scenario's whole run in one compiled loop, as the RSSI finder's
+twin runs take it) with the argument types of the real runs;
 the twin's nodes call the same functions with the same types. The cache lives in
 ``NUMBA_CACHE_DIR`` (scripts/env.sh: ``.venv/numba-cache``).
 
@@ -40,6 +41,7 @@ def warm() -> int:
     for path in (STEP_COMPILED, STEP_SPLIT, STEP_METHODS):
         steps += _default_steps_into_the_rssi(path)
         steps += _long_train_steps(path)
+    steps += _compiled_run_of_the_default_scenario()
     rssi = RSSI(position_m=0.0, length_m=0.060, amplitude_m=-0.0015)
     actual_centre_path(np.array([-0.01, 0.0]), rssi.height_m, 0.45, 0.06, 1e-4)
     # The rigid-wheel path table of contact.search: rigid_wheel_path (its run uses the kernels above),
@@ -65,6 +67,17 @@ def _default_steps_into_the_rssi(path: str) -> int:
             raise RuntimeError("warm_kernels: no wheel reached the default scenario's RSSI in 2000 steps")
     sim.track_bridge.sensor_readings(stm.t)
     return stm.n_steps
+
+
+def _compiled_run_of_the_default_scenario() -> int:
+    """The default scenario's whole run in one compiled loop (solver.compiled_run: coarse and fine
+    steps, as the RSSI finder's twin runs take them)."""
+    from .deck_accelerations import run_deck_accelerations
+    from .simulation import load_simulation
+
+    sim = load_simulation(None)
+    run_deck_accelerations(sim)
+    return sim.stm.schedule.n_steps
 
 
 def _long_train_steps(path: str) -> int:

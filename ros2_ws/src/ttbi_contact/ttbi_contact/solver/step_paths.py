@@ -247,7 +247,7 @@ class CompiledPath:
         self._contact_arguments = None   # kernel_packs.ContactInputs of the compiled step (plain), made on first use
         self._method_path = MethodPath(vehicle, track, contact, profile)
 
-    def _contact_inputs(self) -> tuple:
+    def contact_arguments(self) -> tuple:
         """The vehicle's kinematics, zone rules, rail profile and contact law (fixed for a run),
         as the plain tuples of kernel_packs.ContactInputs."""
         if self._contact_arguments is None:
@@ -270,7 +270,7 @@ class CompiledPath:
         track = self.track.step_context(dt)
         done = unpack_as(StepResult, compiled_step(
             vehicle.kernel_arguments, tuple(self.vehicle.committed_state()), track.kernel_arguments,
-            tuple(self.track.committed_state()), dt, t_next, self._contact_inputs(), forces, tuple(points),
+            tuple(self.track.committed_state()), dt, t_next, self.contact_arguments(), forces, tuple(points),
             tuple(controls), tuple(track.last_interface)))
         track.last_interface = done.interface
         if done.contact.iterations > 0:

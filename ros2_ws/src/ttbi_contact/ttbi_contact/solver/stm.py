@@ -309,19 +309,26 @@ class StaggeredTimeMarching:
             self.status = FINISHED
         return state, iterations
 
+    def iteration_controls(self) -> IterationControls:
+        """When a step's iteration stops (kernel_packs.IterationControls): the forces' largest change
+        at convergence, solver.tolerance times the static start's force scale (N), the most
+        evaluations and the Newton sweeps; made again only when the force scale changed."""
+        tol = self.solver.tolerance * self.force_scale_N
+        if self._controls is None or self._controls.tolerance_N != tol:
+            self._controls = IterationControls(tol, self.solver.max_iterations, NEWTON_SWEEPS)
+        return self._controls
+
     def _advance(self, step: int, t_next: float, dt: float) -> tuple:
         """Converged step number ``step`` of size dt (s) to t_next (s); returns (ContactState, iterations)."""
-        tol = self.solver.tolerance * self.force_scale_N
         forces = self._predicted_forces(dt)
         # Contact points of the previous step, carried along with their wheels (all wheels move alike).
         last = self.state
         shift = step_travel_m(self.vehicle.speed_mps, self.vehicle.acceleration_mps2, self.t, dt)
         points = ContactPoints(last.point_x_m + shift, last.point_wheel, last.shares())
-        controls = self._controls
-        if controls is None or controls.tolerance_N != tol:
-            controls = self._controls = IterationControls(tol, self.solver.max_iterations, NEWTON_SWEEPS)
+        controls = self.iteration_controls()
         result, x_w = self.path.iterate(step, t_next, dt, forces, points, controls)
-        check_step_outcome(result, step, t_next, dt, tol, self.solver.max_iterations, self.vehicle.wheel_ids, x_w)
+        check_step_outcome(result, step, t_next, dt, controls.tolerance_N, self.solver.max_iterations,
+                           self.vehicle.wheel_ids, x_w)
         self._history = (dt, self.state.wheel_force_N)
         self.state = ContactState(result.forces_N, result.point_x_m, result.point_force_N, result.point_wheel,
                                   result.point_compression_m, result.point_share)

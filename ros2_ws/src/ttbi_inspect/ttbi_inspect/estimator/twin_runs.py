@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ttbi_common.scenario import load_scenario_file
-from ttbi_contact.runner.in_process import run_simulation
+from ttbi_contact.runner.deck_accelerations import run_deck_accelerations
 from ttbi_contact.runner.simulation import build_simulation, resolve_scenario
 from ttbi_vehicle.longitudinal_motion import travel_m, travel_time_s
 from ttbi_vehicle.vehicle_scenario import parse_vehicle
@@ -110,13 +110,12 @@ def _cut_tracks(s: dict) -> None:
 
 
 def run_accel(scenario: dict) -> AccelRecord:
-    """Run the scenario in this process (no bag) and return its noise-free deck accelerations."""
+    """Run the scenario in this process (no bag) and return its noise-free deck accelerations
+    (ttbi_contact.runner.deck_accelerations: the in-process runner's, in one compiled loop)."""
     sim = build_simulation(scenario)
-    res = run_simulation(sim, None, write_bag=False)
+    t_s, acc = run_deck_accelerations(sim)
     tb = sim.track_bridge
-    return AccelRecord(np.asarray(res.histories["sample_t_s"], dtype=float),
-                       np.asarray(res.histories["bridge_acc_mps2"], dtype=float),
-                       list(tb.station_names), np.asarray(tb.station_x, dtype=float))
+    return AccelRecord(t_s, acc, list(tb.station_names), np.asarray(tb.station_x, dtype=float))
 
 
 def axle_layout(scenario: dict) -> tuple[float, np.ndarray]:
