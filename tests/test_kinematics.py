@@ -116,6 +116,42 @@ def test_a_strong_rssi_does_not_move_the_train_by_a_sleeper():
     assert estimate["position_m"] == pytest.approx(6.683, abs=0.05)
 
 
+
+BRIDGE_OFF_SOFT = {"id": "bridge-off-soft", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                   "speed_kmh": 185.0, "start_m": -2.934, "profile": {"psd": "fra_class_4", "seed": 946780674,
+                                                                      "wavelength_range_m": [3.0, 50.0]},
+                   "stations": [1, 2, 3, 4, 5, 6, 7], "noise_mps2": 0.0411, "noise_seed": 1733901916,
+                   "rssi": {"position_m": 7.644, "length_m": 0.116, "amplitude_m": -0.001444},
+                   "bridge_off": {"E": 0.9548, "density": 1.0155, "damping_ratio": 0.0226},
+                   "acceleration_mps2": 0.0, "prior": -0.0181}
+BRIDGE_OFF_NEAR_SUPPORT = {"id": "bridge-off-near-support", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                           "speed_kmh": 100.8, "start_m": -4.718, "profile": {"psd": "fra_class_6", "seed": 306380887,
+                                                                              "wavelength_range_m": [3.0, 50.0]},
+                           "stations": [2, 4, 7], "noise_mps2": 0.0122, "noise_seed": 455999988,
+                           "rssi": {"position_m": 1.256, "length_m": 0.154, "amplitude_m": -0.001327},
+                           "bridge_off": {"E": 1.0459, "density": 1.0072, "damping_ratio": 0.0127},
+                           "acceleration_mps2": 0.0, "prior": -0.012}
+
+
+@pytest.mark.parametrize("case, before", [(BRIDGE_OFF_SOFT, "-0.63 m"), (BRIDGE_OFF_NEAR_SUPPORT, "+0.59 m")])
+def test_a_bridge_model_off_does_not_move_the_cavity_by_a_sleeper(case, before):
+    """One car over a cavity, the true bridge off the model the finder is told (E -4.5 % and
+    +4.6 %, density +1.6 % and +0.7 %, damping 2.3 % and 1.3 %), the speed told 1.8 % and 1.2 %
+    slow: a 1.44 mm x 116 mm cavity at 185 km/h, seven stations at 0.041 m/s^2, and a 1.33 mm x
+    154 mm one 1.26 m from a support at 101 km/h, three stations. The sleeper decision
+    (finder._sleeper_with_the_rssi) had placed the train and the cavity a sleeper off (``before``):
+    the left-over below the detection band, where the model's first modes ring out of phase with
+    the true bridge's, favoured the wrong spacing in the first, and the sum of the two left-overs
+    let the template's large one decide in the second. With the quasi-static band
+    (QUASI_STATIC_FRACTION, a scale per station) and the product of the two: measured 0.006 m and
+    0.019 m."""
+    errors, estimate = _finder_on(case)
+    print(f"{case['id']} (before: {before}): speed {100 * errors['speed_error']:+.3f} %, leading axle "
+          f"{errors['x0_error_m']:+.3f} m, cavity at {estimate['position_m']:.3f} m (true {case['rssi']['position_m']} m)")
+    _assert_within_the_aims(errors)
+    assert estimate["rssi_present"] and estimate["kind"] == "cavity"
+    assert estimate["position_m"] == pytest.approx(case["rssi"]["position_m"], abs=0.05)
+
 def test_the_strikes_tell_the_speed_when_the_first_fit_has_a_wrong_speed_change():
     """A three-car train at a constant 81.7 km/h over a 1.5 mm bulge, no speed told: the first fit
     had -0.93 m/s^2 and a speed 11.6 % high. The strikes line up at the true speed and no speed

@@ -28,6 +28,7 @@ import json
 import numpy as np
 
 from ttbi_common.scenario import ScenarioError
+from ttbi_contact.runner.simulation import build_simulation
 
 from ..model.finder_model import FinderModel
 from . import detect, locate, table_at_pass, twin_runs
@@ -95,9 +96,22 @@ SLEEPER_SHIFTS_MAX = 3
 """The last step of a pass with a strong RSSI tries the train this many sleeper spacings ahead and
 behind at most (one first, further while the outermost fits best)."""
 SHIFT_MIN_GAIN = 0.10
-"""... and takes a shift only where it leaves at least this fraction less energy than the train's
-own start: a shift that was right left 31 % less (and of two candidate trains, the one a sleeper
-off left 48 % more), wrong ones 2-3 % less (a long cavity near a support, a bridge model off)."""
+"""... and takes a shift only where it explains the record by at least this fraction better than
+the train's own start (_sleeper_with_the_rssi: the product of the two left-overs): a shift that
+was right left 31 % less (and of two candidate trains, the one a sleeper off left 48 % more),
+wrong ones 2-3 % less (a long cavity near a support, a bridge model off; measured on the sum of the
+left-overs with the low band up to the detection band, before QUASI_STATIC_FRACTION)."""
+QUASI_STATIC_FRACTION = 0.7
+"""The sleeper decision's low band ends at this fraction of the bridge model's first loaded
+frequency. Below it the deck follows the train's weight as it crosses (quasi-static), which a
+bridge model a few per cent off in E, mass or damping changes in amplitude (taken out by a scale
+per station), not in timing; from the first mode up, the free vibration's phase drifts with the
+model's frequency error. Development passes (their own seeds; one car, the bridge off as in the
+study): of the true train and its whole spacings ahead and behind, the band up to 0.7 f1 with its
+scale per station told the true start in 16 of 16 (its left-over 1 % to 18 times less), the band
+up to the detection band without one, as before, in 13; through the finder, 3 of 4 passes placed
+a sleeper off were placed right (64 passes; on 52 passes of the right bridge, one car and three,
+both decks, the same positions within 2 mm)."""
 
 
 def _start_kept_at_mid_pass(train: TrainKinematics, v_mps: float, a_mps2: float, span_m: float,
@@ -220,26 +234,31 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
                            run) -> tuple:
     """Of the ``candidates`` [(train, where it places the RSSI, m)], and the best of them also whole
     sleeper spacings ahead or behind (the RSSI as many spacings along: its strikes then come at the
-    same times), the one whose twin's pass explains the record best: least squares on the full
-    model, the energy left once the defect-free pass is taken off, below the detection band (from
-    LOW_BAND_HZ[0]) and, in it, once the template of ``kind`` fitted to the RSSI is taken off too
-    (locate.refine's residual). The sleeper ringing repeats every spacing and the forced response
-    nearly so, which is why the defect-free fits can tie; the RSSI's own ringing at the stations
-    does not: where on the span it rings them tells the spacings apart. Shifts of one spacing
-    first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best; the best shift taken
-    where it explains the record clearly better than the train's own start (SHIFT_MIN_GAIN). Two
-    twin runs per train tried. Returns (that train, the twin runs made, the second stage's fit of
-    the RSSI with that train: locate.refine's, its twin_runs 0, counted in the runs made; None where
-    no candidate holds the whole pass)."""
+    same times), the one whose twin's pass explains the record best: the least product of two
+    left-overs (so that each counts by its relative change, and neither's size sets the choice),
+    (a) the energy left in the quasi-static band (LOW_BAND_HZ[0] to QUASI_STATIC_FRACTION of the
+    bridge model's first loaded frequency) once the defect-free pass, scaled per station by least
+    squares, is taken off, and (b) the energy left in the detection band once the template of
+    ``kind`` fitted to the RSSI is taken off too (locate.refine's residual). The sleeper ringing repeats
+    every spacing and the forced response nearly so, which is why the defect-free fits can tie;
+    the RSSI's own ringing at the stations does not (where on the span it rings them tells the
+    spacings apart), nor does the train's weight on the span (a spacing is 0.6 m of it). Shifts
+    of one spacing first, further (up to SLEEPER_SHIFTS_MAX) while the outermost fits best; the
+    best shift taken where it explains the record clearly better than the train's own start
+    (SHIFT_MIN_GAIN). Two twin runs per train tried. Returns (that train, the twin runs made, the
+    second stage's fit of the RSSI with that train: locate.refine's, its twin_runs 0, counted in
+    the runs made; None where no candidate holds the whole pass)."""
     spacing = sleeper_spacing_m(base)
     span_m = float(base["bridge"]["length_m"])
     fs = meas.sample_rate_hz
-    below = (LOW_BAND_HZ[0], model.band_hz[0])
+    quasi_static = (LOW_BAND_HZ[0], QUASI_STATIC_FRACTION * first_loaded_frequency_hz(base))
+    measured_low = locate.bandpassed(meas.acc_mps2, fs, quasi_static)
     runs = 0
 
     def left_over(train: TrainKinematics, x_rssi_m: float, k: int, half_width_m: float):
-        """(energy left ((m/s^2)^2 over samples and stations), the train, the RSSI's position (m))
-        k spacings along, the RSSI sought within half_width_m of x_rssi_m + k spacings, or None."""
+        """(the two left-overs' product ((m/s^2)^4: each summed over samples and stations), the
+        train, the RSSI's fit) k spacings along, the RSSI sought within half_width_m of x_rssi_m + k
+        spacings, or None."""
         nonlocal runs
         cand = dataclasses.replace(train, x0_m=train.x0_m + k * spacing)
         try:
@@ -250,8 +269,10 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
         fitted = locate.refine(meas, x_rssi_m + k * spacing, base, cand, model, run=run, smooth=smooth, kind=kind,
                                half_width_m=half_width_m)
         runs += 2
-        low = locate.bandpassed(meas.acc_mps2 - smooth, fs, below)
-        return float(np.sum(low ** 2)) + float(np.min(fitted.residual)), cand, fitted
+        modelled_low = locate.bandpassed(smooth, fs, quasi_static)
+        scale = np.sum(measured_low * modelled_low, axis=0) / np.maximum(np.sum(modelled_low ** 2, axis=0), 1e-300)
+        low = float(np.sum((measured_low - scale * modelled_low) ** 2))
+        return low * float(np.min(fitted.residual)), cand, fitted
 
     # each candidate's own RSSI first (its strikes' times, sought as widely as the second stage
     # does), then its whole spacings
@@ -277,6 +298,20 @@ def _sleeper_with_the_rssi(meas: Measurement, base: dict, model: FinderModel, ca
     if k != 0 and tried[k][0] > (1.0 - SHIFT_MIN_GAIN) * here[0]:
         k = 0
     return tried[k][1], runs, dataclasses.replace(tried[k][2], twin_runs=0)
+
+
+_FIRST_FREQUENCY_HZ = {}
+
+
+def first_loaded_frequency_hz(base: dict) -> float:
+    """The first loaded frequency (Hz) of the bridge model of ``base``, with its track
+    (TrackBridgeModel.loaded_bridge_frequencies_Hz; the train plays no part in it), computed once
+    per bridge and track in a process (0.4-0.6 s)."""
+    track = {k: v for k, v in (base.get("track") or {}).items() if not k.endswith("_length_m")}
+    key = json.dumps([base.get("bridge"), track], sort_keys=True, default=str)
+    if key not in _FIRST_FREQUENCY_HZ:
+        _FIRST_FREQUENCY_HZ[key] = float(build_simulation(base).track_bridge.loaded_bridge_frequencies_Hz(1)[0])
+    return _FIRST_FREQUENCY_HZ[key]
 
 
 def _stages_one(model, meas, train, span_m, base, run):
