@@ -210,6 +210,43 @@ def test_no_speed_told_the_ladder_finds_a_speed_the_ringing_time_misses():
     assert abs(train.x0_m - QUIET_FAST["start_m"]) < 0.10
 
 
+TWO_SPEEDS_ALIKE = {"id": "two-speeds-alike", "deck": "paper_calibrated_140kmh_rssi_quarter", "cars": 1,
+                    "speed_kmh": 70.5, "start_m": -5.251,
+                    "profile": {"psd": "fra_class_4", "seed": 890492005, "wavelength_range_m": [3.0, 50.0]},
+                    "stations": [1, 3, 4, 7], "noise_mps2": 0.035, "noise_seed": 770556805, "rssi": None,
+                    "bridge_off": None, "acceleration_mps2": 0.0, "prior": "none"}
+
+
+def test_no_speed_told_a_record_that_does_not_tell_the_speed_is_refused():
+    """A defect-free one-car pass at 70.5 km/h on the calibrated deck, four stations, 0.035 m/s^2
+    noise (a development seed's): with no speed told, the best fit (measured: 1.27 % slow, the
+    train 0.45 m off, score 6.4) led the best fit at another speed by 0.8, less than
+    finder.SPEED_MIN_LEAD: the finder refuses the pass, naming both speeds, instead of placing the
+    train wrong. A pass whose record tells the speed leads by more (the ladder's pass at 168.8 km/h,
+    measured: 3.6) and is kept."""
+    from ttbi_inspect.estimator import finder
+    from ttbi_inspect.model.store import find_model
+    from ttbi_inspect.offline import cases
+
+    nominal = cases.nominal_scenario(TWO_SPEEDS_ALIKE["deck"], TWO_SPEEDS_ALIKE["cars"])
+    meas = cases.measure(TWO_SPEEDS_ALIKE, nominal)
+    train = estimate_kinematics(meas, nominal, None)
+    errors = cases.kinematics_errors(TWO_SPEEDS_ALIKE, train, meas, nominal)
+    lead = train.runner_up["best_score"] - train.runner_up["score"]
+    print(f"speed {100 * errors['speed_error']:+.3f} %, leading axle {errors['x0_error_m']:+.3f} m, score "
+          f"{train.score:.2f}, lead over {train.runner_up['speed_kmh']} km/h {lead:.2f}")
+    assert abs(errors["speed_error"]) > 0.003 and train.score > MIN_SCORE
+    assert lead < finder.SPEED_MIN_LEAD
+    assert abs(train.runner_up["speed_kmh"] / (train.speed_mps * 3.6) - 1.0) > 0.02
+    model, _ = find_model(nominal)
+    with pytest.raises(ScenarioError, match="two speeds fit alike"):
+        finder.estimate_pass(model, meas, None, 16.0, nominal)
+
+    clear = estimate_kinematics(cases.measure(QUIET_FAST, nominal), nominal, None)
+    assert clear.runner_up["best_score"] - clear.runner_up["score"] > 2.0 * finder.SPEED_MIN_LEAD
+    finder.check_speed_told_apart(clear)
+
+
 ACCELERATING_BETWEEN_RUNGS = {"id": "accelerating-between-rungs", "deck": "paper_calibrated_140kmh_rssi_quarter",
                               "cars": 3, "speed_kmh": 169.7, "start_m": -4.07,
                               "profile": {"psd": "fra_class_4", "seed": 1608202369, "wavelength_range_m": [3.0, 50.0]},

@@ -56,6 +56,17 @@ this long after it (the deck rings about 30 ms after a strike)."""
 STRIKES_MIN_SCORE = 12.0
 """A first-stage score from which the RSSI's strikes set the train's speed (twice the bundled
 model's threshold: strikes that stand well above the noise)."""
+SPEED_MIN_LEAD = 1.0
+"""With no speed told and no strong RSSI to set it, a pass whose kinematics' best fit leads the
+best fit at another speed (kinematics.runner_up_fit) by less than this score is refused: its record
+does not tell the train's speed (the score is in units of the noise's spread: two fits this close
+are a toss-up). A defect-free one-car pass at 71.7 km/h, three stations, 0.02 m/s^2 noise, had been
+fitted 17 % fast and 3.6 m off, leading the right speed by 0.49. Development passes (one car on the
+calibrated deck, defect-free, seeds of their own): at 60-100 km/h, 3-7 stations, 0.005-0.05 m/s^2,
+48 answered, every lead at least 1.3; at most 80 km/h, at most 4 stations, at least 0.015 m/s^2
+(the corner where the record tells least), 50 answered (20 refused for their score), four with a
+lead below 1.0: one 1.27 % slow and 0.45 m off, three right (scores 6.5-7.4, a little above
+kinematics.MIN_SCORE); seven others outside the aims (at most 2.4 %, 0.32 m) led by 1.06-3.35."""
 
 
 def strike_masks(train: TrainKinematics, x_m: float, t_s) -> tuple:
@@ -210,6 +221,18 @@ def _strikes_at_their_speed(model, meas, train, span_m, smooth, det) -> tuple:
     moved = dataclasses.replace(train, speed_mps=float(v), x0_m=float(x0), acceleration_mps2=float(a))
     at_strikes = detect.detect(meas.t_s, meas.sample_rate_hz, excess, moved, span_m, model)
     return (moved, at_strikes) if at_strikes.score >= STRIKES_MIN_SCORE else (train, det)
+
+
+def check_speed_told_apart(train: TrainKinematics) -> None:
+    """ScenarioError where the kinematics' best fit leads its runner-up at another speed by less
+    than SPEED_MIN_LEAD (a pass with no speed told whose record does not tell it)."""
+    other = train.runner_up
+    if other and other["best_score"] - other["score"] < SPEED_MIN_LEAD:
+        raise ScenarioError("bag", f"deck accelerations with no speed told (two speeds fit alike: "
+                                   f"{train.speed_mps * 3.6:.1f} km/h scored {other['best_score']:.2f}, "
+                                   f"{other['speed_kmh']:.1f} km/h {other['score']:.2f})",
+                            f"a record whose best fit leads by at least {SPEED_MIN_LEAD} in score, or the speed "
+                            f"told (--speed-kmh, or the scenario's as a prior)")
 
 
 def _distinct(trains: list) -> list:
@@ -379,6 +402,8 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     det_train = train
     if estimate and prior is None and det.score < STRIKES_MIN_SCORE:
         det_train, det = _strikes_at_their_speed(model, meas, train, span_m, smooth, det)
+        if det.score < STRIKES_MIN_SCORE:
+            check_speed_told_apart(train)
     if estimate and det.score >= STRIKES_MIN_SCORE:
         train, refitted = _refit_without_the_rssi(model, meas, train, span_m, base, run, smooth, det, det_train)
         smooth, det = _stages_one(model, meas, train, span_m, base, run)
@@ -398,4 +423,4 @@ def estimate_pass(model: FinderModel, meas: Measurement, train: TrainKinematics 
     return est
 
 
-__all__ = ["check_whole_pass", "estimate_pass", "scenario_kinematics"]
+__all__ = ["check_speed_told_apart", "check_whole_pass", "estimate_pass", "scenario_kinematics"]

@@ -150,6 +150,9 @@ class TrainKinematics:
     twin_runs: int = 0
     note: str = ""
     prior: dict = field(default_factory=dict)
+    runner_up: dict = field(default_factory=dict)
+    """With no speed told: the best of the first search's fits at another speed (runner_up_fit):
+    its speed at mid-pass (km/h) and its score beside the best fit's, both of the first search."""
 
     @property
     def axle_x0_m(self) -> np.ndarray:
@@ -189,6 +192,8 @@ class TrainKinematics:
                "twin_runs": self.twin_runs}
         if self.prior:
             out["prior"] = self.prior
+        if self.runner_up:
+            out["runner_up"] = self.runner_up
         if self.note:
             out["note"] = self.note
         return out
@@ -582,7 +587,7 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
     if held_acceleration_mps2 is not None:
         accelerations = False
     a = prior.acceleration_mps2 if prior is not None and accelerations else float(held_acceleration_mps2 or 0.0)
-    x0, runs = x_guess, 0
+    x0, runs, runner_up = x_guess, 0, {}
     a_max = max(abs(x) for x in ACCELERATIONS_MPS2) if accelerations else abs(a)
     coarse = dict(meas=meas, base=base, x_guess=x_guess, a=a, accelerations=accelerations, a_max=a_max,
                   sleeper_m=sleeper_m, run=run, keep=keep, x0_window_m=x0_window_m)
@@ -608,6 +613,7 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
                     v, a, x0, peaks, bands, _ = again
         at_rest = [f[5] for f in found if f[5] is not None and f[5][0] is not None]
         constant = max(at_rest, key=lambda f: _match_score(f[3], meas, f[4])) if at_rest else None
+        runner_up = runner_up_fit(found + at_rest, (v, a, x0, peaks, bands), meas, span_m, geometry.axle_offsets_m)
     elif half_width is None or half_width > 0.0:
         v, a, x0, peaks, bands, constant = _coarse_fit(v, COARSE_HALF_WIDTH if half_width is None else half_width,
                                                        **coarse)
@@ -665,7 +671,34 @@ def fit_kinematics(meas: Measurement, base: dict, prior: TrainKinematics | None 
     return TrainKinematics(float(v), float(x0), geometry.axle_offsets_m, float(a), True, sigma_v,
                            float(sigma_v * duration + sleeper_m / 40.0), sigma_a, float(score), runs, note,
                            {} if prior is None else {"speed_kmh": round(prior.speed_mps * 3.6, 4),
-                                                     "leading_axle_x0_m": round(prior.x0_m, 4)})
+                                                     "leading_axle_x0_m": round(prior.x0_m, 4)}, runner_up)
+
+
+RUNNER_UP_SPEED_APART = 0.03
+"""A fit of the first search is at another speed than the best where their speeds at mid-pass
+differ by more than this fraction (the rungs' searches abut: two neighbours' best fits at one
+speed are the same fit)."""
+
+
+def runner_up_fit(fits: list, best: tuple, meas: Measurement, span_m: float, axle_offsets_m) -> dict:
+    """Of the first search's ``fits`` (v, a, x0, peaks, bands, ...), the best one whose speed at
+    mid-pass (mid_pass_time_s) is RUNNER_UP_SPEED_APART or more from that of ``best``: {"speed_kmh",
+    "score", "best_score"} (the scores of the first search, _match_score), {} where there is none.
+    How far the best fit leads it says whether the record tells the speed (finder.py refuses a
+    pass whose fits at two speeds score alike)."""
+    duration = float(meas.t_s[-1] - meas.t_s[0])
+
+    def mid_speed(f) -> float:
+        return f[0] + f[1] * mid_pass_time_s(span_m, f[2], axle_offsets_m, f[0], duration)
+
+    v_best = mid_speed(best)
+    others = [f for f in fits if abs(mid_speed(f) / v_best - 1.0) > RUNNER_UP_SPEED_APART]
+    if not others:
+        return {}
+    other = max(others, key=lambda f: _match_score(f[3], meas, f[4]))
+    return {"speed_kmh": round(float(mid_speed(other)) * 3.6, 2),
+            "score": round(_match_score(other[3], meas, other[4]), 3),
+            "best_score": round(_match_score(best[3], meas, best[4]), 3)}
 
 
 def _steps(bounds: tuple, step: float) -> np.ndarray:
