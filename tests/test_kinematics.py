@@ -237,9 +237,9 @@ def test_no_speed_told_a_record_that_does_not_tell_the_speed_is_refused():
           f"{train.score:.2f}, lead over {train.runner_up['speed_kmh']} km/h {lead:.2f}")
     assert abs(errors["speed_error"]) > 0.003 and train.score > MIN_SCORE
     assert lead < finder.SPEED_MIN_LEAD
-    assert abs(train.runner_up["speed_kmh"] / (train.speed_mps * 3.6) - 1.0) > 0.02
+    assert abs(train.runner_up["speed_kmh"] / train.runner_up["best_speed_kmh"] - 1.0) > 0.03
     model, _ = find_model(nominal)
-    with pytest.raises(ScenarioError, match="two speeds fit alike"):
+    with pytest.raises(ScenarioError, match=f"two speeds fit alike: {train.runner_up['best_speed_kmh']:.1f} km/h"):
         finder.estimate_pass(model, meas, None, 16.0, nominal)
 
     clear = estimate_kinematics(cases.measure(QUIET_FAST, nominal), nominal, None)

@@ -229,8 +229,8 @@ def check_speed_told_apart(train: TrainKinematics) -> None:
     other = train.runner_up
     if other and other["best_score"] - other["score"] < SPEED_MIN_LEAD:
         raise ScenarioError("bag", f"deck accelerations with no speed told (two speeds fit alike: "
-                                   f"{train.speed_mps * 3.6:.1f} km/h scored {other['best_score']:.2f}, "
-                                   f"{other['speed_kmh']:.1f} km/h {other['score']:.2f})",
+                                   f"{other['best_speed_kmh']:.1f} km/h at mid-pass scored "
+                                   f"{other['best_score']:.2f}, {other['speed_kmh']:.1f} km/h {other['score']:.2f})",
                             f"a record whose best fit leads by at least {SPEED_MIN_LEAD} in score, or the speed "
                             f"told (--speed-kmh, or the scenario's as a prior)")
 

@@ -152,7 +152,7 @@ class TrainKinematics:
     prior: dict = field(default_factory=dict)
     runner_up: dict = field(default_factory=dict)
     """With no speed told: the best of the first search's fits at another speed (runner_up_fit):
-    its speed at mid-pass (km/h) and its score beside the best fit's, both of the first search."""
+    its speed at mid-pass (km/h) and its score beside the best fit's, all of the first search."""
 
     @property
     def axle_x0_m(self) -> np.ndarray:
@@ -682,8 +682,9 @@ speed are the same fit)."""
 
 def runner_up_fit(fits: list, best: tuple, meas: Measurement, span_m: float, axle_offsets_m) -> dict:
     """Of the first search's ``fits`` (v, a, x0, peaks, bands, ...), the best one whose speed at
-    mid-pass (mid_pass_time_s) is RUNNER_UP_SPEED_APART or more from that of ``best``: {"speed_kmh",
-    "score", "best_score"} (the scores of the first search, _match_score), {} where there is none.
+    mid-pass (mid_pass_time_s) differs from that of ``best`` by more than RUNNER_UP_SPEED_APART:
+    {"speed_kmh", "score", "best_speed_kmh", "best_score"} (speeds at mid-pass, the scores of the
+    first search, _match_score), {} where there is none.
     How far the best fit leads it says whether the record tells the speed (finder.py refuses a
     pass whose fits at two speeds score alike)."""
     duration = float(meas.t_s[-1] - meas.t_s[0])
@@ -698,6 +699,7 @@ def runner_up_fit(fits: list, best: tuple, meas: Measurement, span_m: float, axl
     other = max(others, key=lambda f: _match_score(f[3], meas, f[4]))
     return {"speed_kmh": round(float(mid_speed(other)) * 3.6, 2),
             "score": round(_match_score(other[3], meas, other[4]), 3),
+            "best_speed_kmh": round(float(v_best) * 3.6, 2),
             "best_score": round(_match_score(best[3], meas, best[4]), 3)}
 
 
