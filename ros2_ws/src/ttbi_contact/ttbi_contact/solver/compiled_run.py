@@ -10,7 +10,7 @@ which does what the solver's step does (paper section 3.1, docs/design.md "One t
 the same order and with the same kernels:
 
 1. the predicted wheel forces: 2 f_n - f_(n-1) where the last two steps had the same size, kept
-   >= 0 for Hertz contact, else f_n (StaggeredTimeMarching._predicted_forces);
+   >= 0 for Hertz contact, else f_n (compiled_step.predicted_wheel_forces, as the solver's step);
 2. the last step's contact points carried along with their wheels by the step's travel
    (ttbi_vehicle.longitudinal_motion.step_travel_m: (v0 + a (t + dt/2)) dt);
 3. the converged and committed step (compiled_step._step, the kernel of compiled_step.compiled_step,
@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from ttbi_bridge.track_bridge_model import InterfaceBlock, TrackKernelInputs
@@ -36,7 +35,7 @@ from ttbi_common.newmark import StateArrays
 from ttbi_vehicle.vehicle_model import VehicleKernelInputs
 
 from ..mechanics.kernel_packs import ContactInputs, ContactPoints, IterationControls, unpack_as
-from .compiled_step import _step
+from .compiled_step import _step, predicted_wheel_forces
 
 
 @njit(cache=True)
@@ -76,12 +75,7 @@ def run_steps(vehicle_0, vehicle_1, track_0, track_1, vehicle_state, track_state
         dt = dt_s[k]
         t_next = t_next_s[i]
         # 1. the predicted forces
-        if history_dt == dt:
-            predicted = 2.0 * forces_N - history_forces
-            if hertz:
-                predicted = np.maximum(predicted, 0.0)
-        else:
-            predicted = forces_N.copy()
+        predicted = predicted_wheel_forces(forces_N, history_forces, history_dt == dt, hertz)
         # 2. the last step's contact points carried along with their wheels
         shift = (v0 + a0 * (t + 0.5 * dt)) * dt
         points = ContactPoints(point_x_m + shift, point_wheel, point_share)

@@ -49,6 +49,19 @@ _NO_LOAD = np.zeros(0)
 
 
 @njit(cache=True)
+def predicted_wheel_forces(last_N, before_N, same_size, hertz):
+    """The wheel forces a step's iteration starts from (N; docs/design.md "One time step", step 1):
+    the linear extrapolation 2 f_n - f_(n-1) of the last two steps' forces ``last_N`` and
+    ``before_N`` where they had this step's size (``same_size``), kept >= 0 for Hertz contact
+    (``hertz``), else the last step's forces. StaggeredTimeMarching and solver.compiled_run
+    both start their steps from it."""
+    if not same_size:
+        return last_N.copy()
+    predicted = 2.0 * last_N - before_N
+    return np.maximum(predicted, 0.0) if hertz else predicted
+
+
+@njit(cache=True)
 def compiled_step(vehicle, vehicle_state, track, track_state, dt, t_next, contact, forces, points, controls,
                   last_interface):
     """Converged and committed step of size dt (s) to t_next (s) from the committed states of

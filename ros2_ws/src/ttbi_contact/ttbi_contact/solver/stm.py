@@ -69,6 +69,7 @@ from ..mechanics.contact_model import ContactState, WheelRailContact
 from ..mechanics.hertz import LAW_HERTZ
 from ..mechanics.kernel_packs import (NOT_RAIL_DOFS, OUTSIDE_INTERFACE, ContactPoints, IterationControls,
                                      IterationResult)
+from .compiled_step import predicted_wheel_forces
 from .schedule import StepSchedule
 from .step_paths import choose_step_path
 from .subsystems import (CompiledTrackBridge, CompiledVehicle, RemoteTrackBridge, RemoteVehicle,  # noqa: F401
@@ -277,10 +278,9 @@ class StaggeredTimeMarching:
         """Start of the iteration: linear extrapolation of the last two steps' forces when
         they had the same step size, else the last step's forces (docs/design.md, step 1)."""
         f_n = self.state.wheel_force_N
-        if self._history is None or self._history[0] != dt:
+        if self._history is None:
             return f_n.copy()
-        f_pred = 2.0 * f_n - self._history[1]
-        return np.maximum(f_pred, 0.0) if self.contact.law == LAW_HERTZ else f_pred
+        return predicted_wheel_forces(f_n, self._history[1], self._history[0] == dt, self.contact.law == LAW_HERTZ)
 
     # ------------------------------------------------------------------ one step
     def step(self) -> tuple:
