@@ -11,8 +11,8 @@
   depth not.
 - Fusion on real twin passes (the one-car train on the calibrated deck): five
   passes of a 0.15 mm x 70 mm cavity at 0.03 m/s^2 noise, two or more of whose single scores are
-  below the threshold, fused above it and above every single one, placed within 0.10 m; three defect-free
-  passes fused stay below it.
+  below the threshold, fused above it and above every single one, placed within 0.10 m, the table
+  brought to each pass at the fused position; three defect-free passes fused stay below it.
 """
 
 from __future__ import annotations
@@ -135,6 +135,19 @@ def test_shallow_cavity_found_by_fusing_passes_none_found_alone(passes):
     assert len(fused.at_fused) == 5
     lo, hi = fused.size.depth_range_m
     assert lo <= 0.15e-3 <= hi
+    # the table brought to each pass at the fused size (table_at_pass.py), and the fused size read on
+    # it: the cavity at 10.3 m responds more than the table's at 5.0 m below 225 Hz (measured: the
+    # factors 1.06-1.14 in the two lower sub-bands; the third tells nothing of so shallow a defect
+    # and keeps 1)
+    factors = np.array([p.table_factors for p in fused.at_fused])
+    print("table factors at the fused position", np.round(factors, 3).tolist())
+    assert factors.shape == (5, 3)
+    assert np.all((factors[:, :2] > 1.02) & (factors[:, :2] < 1.3))
+    kept = [p for p in fused.at_fused if p.agrees]
+    again = size.posterior_from(MODEL, "cavity", size.fused_negative_log_likelihood(
+        MODEL, [p.refinement.band_scales for p in kept], [p.refinement.band_sigmas for p in kept], "cavity",
+        [p.speed_kmh for p in kept], band_factors=[p.table_factors for p in kept]))
+    assert again.depth_m == fused.size.depth_m and again.length_m == fused.size.length_m
 
 
 @pytest.mark.physics

@@ -6,9 +6,10 @@ most recent ``fuse_max_passes`` of them (estimator.fusion.fuse: the passes' firs
 summed, each pass's second stage refined again at the fused position, the fused depth and
 length from all of them; docs/inspect.md, "Live node") and fits the depth's straight-line trend
 to their evidence at the fused position (estimator.trend.depth_trend: its rate, standard error
-and one-sided p-value of growth). The refit costs one or two twin runs per fused pass, every
-time a pass is added, so ``fuse_max_passes`` bounds the cost of each fusion; the older passes
-stay in the history but are left out of it.
+and one-sided p-value of growth). The refit costs a few twin runs per fused pass (its second
+stage at the fused position, and the table brought to it: estimator.fusion), every time a pass is
+added, so ``fuse_max_passes`` bounds the cost of each fusion; the older passes stay in the history
+but are left out of it.
 """
 
 from __future__ import annotations

@@ -20,8 +20,13 @@ by every wheel of every one of them, at the same place. So:
    one the passes' fits choose, weighted by each pass's comb at the position. The position is
    the inverse-variance mean of the passes' positions; depth and length come from the passes'
    sub-band scales together, with the table's error common to all of them
-   (size.fused_negative_log_likelihood).
-3. **The depth of every pass** at the fused position is kept for the trend (trend.py).
+   (size.fused_negative_log_likelihood), the table brought to each pass as a single pass's is
+   (table_at_pass.py: the twin run with the fused defect at the fused position with that pass's
+   train and stations, its factors c_k; the fused size read again, the factors measured again at
+   it: table_at_pass.PASS_ITERATIONS; a twin run of the template and one of the defect per pass,
+   then one per pass).
+3. **The depth of every pass** at the fused position, with its factors, is kept for the trend
+   (trend.py).
 
 Passes must be of the same bridge and span (the same comb grid): ScenarioError otherwise.
 """
@@ -35,7 +40,8 @@ import numpy as np
 from ttbi_common.scenario import ScenarioError
 
 from ..model.finder_model import FinderModel
-from . import locate, size, twin_runs
+from . import locate, size, table_at_pass, twin_runs
+from .finder import once_per_scenario
 from .locate import Refinement
 from .measurement import Measurement
 from .pass_estimate import PassEstimate
@@ -79,6 +85,7 @@ class PassAtFused:
     refinement: Refinement
     size: SizePosterior
     agrees: bool = True            # within AGREE_M of the passes' median position
+    table_factors: np.ndarray | None = None   # c_k, the table brought to this pass at the fused size
 
     def to_json(self) -> dict:
         r, s = self.refinement, self.size
@@ -86,7 +93,8 @@ class PassAtFused:
                 "position_m": r.x_m, "position_sigma_m": r.x_sigma_m, "kind": r.kind,
                 "depth_m": s.depth_m, "depth_sigma_m": s.depth_sigma_m, "depth_range_m": list(s.depth_range_m),
                 "depth_resolved": s.depth_resolved, "length_m": s.length_m, "length_range_m": list(s.length_range_m),
-                "band_scales": list(r.band_scales), "band_sigmas": list(r.band_sigmas)}
+                "band_scales": list(r.band_scales), "band_sigmas": list(r.band_sigmas),
+                "table_factors": None if self.table_factors is None else [round(float(c), 4) for c in self.table_factors]}
 
 
 @dataclass
@@ -166,6 +174,7 @@ def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.r
         raise ScenarioError("passes", "passes inspected without the twin's background",
                             "passes inspected with a scenario (the bridge model) for their second stage")
     x_f = fused.first_stage_x_m
+    run = once_per_scenario(run)   # the template run of each pass's fit made once, asked for again below
 
     def refined(rec: PassRecord, kind: str | None) -> Refinement:
         e = rec.estimate
@@ -176,19 +185,30 @@ def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.r
     kind = fused_kind(records, first, x_f)
     refinements = [ref if ref.kind == kind else refined(rec, kind) for rec, ref in zip(records, first)]
     speeds = [r.estimate.train.strike_speed_mps(ref.x_m) * 3.6 for r, ref in zip(records, refinements)]
-    for rec, ref, v in zip(records, refinements, speeds):
-        fused.at_fused.append(PassAtFused(rec.label, rec.time_s, v, ref,
-                                          size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v)))
     x = np.array([ref.x_m for ref in refinements])
     agree = np.abs(x - np.median(x)) <= AGREE_M
-    for p, ok in zip(fused.at_fused, agree):
-        p.agrees = bool(ok)
     w = np.array([1.0 / max(ref.x_sigma_m, 1e-6) ** 2 for ref in refinements]) * agree
     fused.position_m = float(np.sum(w * x) / np.sum(w))
     fused.position_sigma_m = float(max(np.sqrt(1.0 / np.sum(w)), model.position_floor_m))
     fused.kind = kind
     kept = [i for i in range(len(refinements)) if agree[i]]
-    nll = size.fused_negative_log_likelihood(model, [refinements[i].band_scales for i in kept],
-                                             [refinements[i].band_sigmas for i in kept], kind, [speeds[i] for i in kept])
-    fused.size = size.posterior_from(model, kind, nll)
+
+    def fused_size(factors: list | None) -> SizePosterior:
+        nll = size.fused_negative_log_likelihood(model, [refinements[i].band_scales for i in kept],
+                                                 [refinements[i].band_sigmas for i in kept], kind,
+                                                 [speeds[i] for i in kept], band_factors=factors)
+        return size.posterior_from(model, kind, nll)
+
+    fused.size = fused_size(None)
+    factors = [None] * len(records)
+    for _ in range(table_at_pass.PASS_ITERATIONS):
+        factors = [table_at_pass.band_factors(rec.meas, rec.base, rec.estimate.train, model, ref,
+                                              rec.estimate.background_mps2, fused.size.depth_m, fused.size.length_m, run)
+                   for rec, ref in zip(records, refinements)]
+        fused.size = fused_size([factors[i] for i in kept])
+    for rec, ref, v, c, ok in zip(records, refinements, speeds, factors, agree):
+        fused.at_fused.append(PassAtFused(rec.label, rec.time_s, v, ref,
+                                          size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v, band_factors=c),
+                                          bool(ok), c))
     return fused
+

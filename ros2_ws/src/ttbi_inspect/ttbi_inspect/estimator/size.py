@@ -187,12 +187,14 @@ def passes_negative_log_likelihood(scales: list, sigmas: list, predicted: list, 
 
 
 def fused_negative_log_likelihood(model: FinderModel, scales: list, sigmas: list, kind: str, speeds_kmh: list,
-                                  floor: float | None = None) -> np.ndarray:
+                                  floor: float | None = None, band_factors: list | None = None) -> np.ndarray:
     """-log p(a_1 .. a_K | d, l) of K passes of one defect on the length x depth grid (up to a
     constant), each pass at its speed v_k (:func:`passes_negative_log_likelihood`, the model's scale
-    floor the common error): a fused depth is only as sure as the table is, however many passes."""
+    floor the common error): a fused depth is only as sure as the table is, however many passes.
+    ``band_factors``: each pass's c_k, the table brought to that pass (table_at_pass.py), or None."""
     depth_grid, length_grid = grids(model)
-    predicted = [predicted_scales(model, kind, v, depth_grid, length_grid) for v in speeds_kmh]
+    factors = band_factors if band_factors is not None else [None] * len(speeds_kmh)
+    predicted = [predicted_scales(model, kind, v, depth_grid, length_grid, c) for v, c in zip(speeds_kmh, factors)]
     return passes_negative_log_likelihood(scales, sigmas, predicted, model.scale_floor if floor is None else floor)
 
 

@@ -8,7 +8,8 @@ linearly,
 
     d(t_k) = d_0 + r (t_k - t_mean),
 
-through the twin's response table, with the table's error common to all passes
+through the twin's response table brought to each pass (its factors c_k at the fused position:
+fusion.py), with the table's error common to all passes
 (size.fused_negative_log_likelihood's likelihood, with a depth of its own for each pass). The
 likelihood is evaluated on a grid of d_0, r and l and, under a uniform prior over the grid (the
 depths within the model's prior, rates up to the prior's depth range over the passes' time span),
@@ -72,34 +73,38 @@ class DepthTrend:
 
 
 def trend_nll(model: FinderModel, kind: str, scales: list, sigmas: list, speeds_kmh: list, times_s,
-              depth0_m: np.ndarray, rates_m_per_s: np.ndarray, length_m: np.ndarray) -> np.ndarray:
+              depth0_m: np.ndarray, rates_m_per_s: np.ndarray, length_m: np.ndarray,
+              band_factors: list | None = None) -> np.ndarray:
     """-log p(all passes' scales | d_0, r, l) on the grid depth0 x rates x lengths (module doc;
-    size.passes_negative_log_likelihood); +inf where a pass's depth leaves the model's depth prior."""
+    size.passes_negative_log_likelihood); +inf where a pass's depth leaves the model's depth prior;
+    ``band_factors``: each pass's table factors (size.predicted_scales), or None."""
     t = np.asarray(times_s, dtype=float)
     tau = t - t.mean()
     lo, hi = model.depth_prior_m
     outside = np.zeros((depth0_m.size, rates_m_per_s.size, length_m.size), dtype=bool)
     predicted = []
-    for v, tk in zip(speeds_kmh, tau):
+    factors = band_factors if band_factors is not None else [None] * len(speeds_kmh)
+    for v, tk, c in zip(speeds_kmh, tau, factors):
         d = depth0_m[:, None] + rates_m_per_s[None, :] * tk                       # depth0 x rates
         outside |= ((d < lo) | (d > hi))[:, :, None]
-        g = size.predicted_scales(model, kind, v, np.clip(d.ravel(), lo, hi), length_m)   # lengths x (d0 r) x bands
+        g = size.predicted_scales(model, kind, v, np.clip(d.ravel(), lo, hi), length_m, c)  # lengths x (d0 r) x bands
         predicted.append(np.moveaxis(g.reshape(length_m.size, depth0_m.size, rates_m_per_s.size, -1), 0, 2))
     nll = size.passes_negative_log_likelihood(scales, sigmas, predicted, model.scale_floor)
     return np.where(outside, np.inf, nll)
 
 
 def depth_trend(model: FinderModel, kind: str, scales: list, sigmas: list, speeds_kmh: list, times_s,
-                alpha: float = GROWTH_ALPHA) -> DepthTrend | None:
+                alpha: float = GROWTH_ALPHA, band_factors: list | None = None) -> DepthTrend | None:
     """The depth's trend of the passes (their sub-band scales and sigmas at the fused position,
-    speeds in km/h, times in s); None with fewer than 3 passes or all at one time."""
+    speeds in km/h, times in s; ``band_factors``: each pass's table factors, or None); None with
+    fewer than 3 passes or all at one time."""
     t = np.asarray(times_s, dtype=float)
     if t.size < 3 or np.ptp(t) <= 0.0:
         return None
     depth_grid, length_grid = size.grids(model)
     span = model.depth_prior_m[1] - model.depth_prior_m[0]
     rates = np.linspace(-span, span, RATE_POINTS) / float(np.ptp(t))     # RATE_POINTS odd: r = 0 on it
-    nll = trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, rates, length_grid)
+    nll = trend_nll(model, kind, scales, sigmas, speeds_kmh, t, depth_grid, rates, length_grid, band_factors)
     post = np.exp(-(nll - np.min(nll)))                                    # depth0 x rates x lengths
     post /= post.sum()
     p_rate = post.sum(axis=(0, 2))
@@ -130,4 +135,5 @@ def fused_trend(model: FinderModel, fused) -> DepthTrend | None:
     if fused.kind is None or not at:
         return None
     return depth_trend(model, fused.kind, [p.refinement.band_scales for p in at], [p.refinement.band_sigmas for p in at],
-                       [p.speed_kmh for p in at], [p.time_s for p in at])
+                       [p.speed_kmh for p in at], [p.time_s for p in at],
+                       band_factors=[p.table_factors for p in at])

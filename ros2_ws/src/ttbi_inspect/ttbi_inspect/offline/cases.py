@@ -35,7 +35,7 @@ from . import twin_passes
 
 PROFILES = ("fra_class_4", "fra_class_5", "fra_class_6", "german_high_speed_low")
 TUNING_SEED = 20261216
-EVALUATION_SEED = 23150
+EVALUATION_SEED = 24150
 """The study's seed (offline/evaluate.py). Its passes are held out: a draw whose passes were looked
 into to find what the finder got wrong is replaced by a fresh one before figures are reported."""
 DEFAULT_DECK = "paper_calibrated_140kmh_rssi_quarter"

@@ -45,7 +45,10 @@ CONSTANT_DEPTH_M = 0.6e-3
 TREND_POSITION_M = 6.11
 TREND_LENGTH_M = 0.070
 DAY_S = 86400.0
-SEED = 7310
+SEED = cases.EVALUATION_SEED + 1000
+"""The many-pass part's seed, from the study's (its pools at SEED + 1 to + 3; the single-pass
+categories' seeds lie within EVALUATION_SEED + 300): a fresh draw of the study is a fresh draw of
+its many-pass pools too."""
 
 
 def pool_cases(name: str, n: int, seed: int, rssi_of=None, deck: str = cases.DEFAULT_DECK, cars: int = 1) -> list:
