@@ -23,8 +23,8 @@ by every wheel of every one of them, at the same place. So:
    (size.fused_negative_log_likelihood), the table brought to each pass as a single pass's is
    (table_at_pass.py: the twin run with the fused defect at the fused position with that pass's
    train and stations, its factors c_k; the fused size read again, the factors measured again at
-   it: table_at_pass.PASS_ITERATIONS; a twin run of the template and one of the defect per pass,
-   then one per pass).
+   it: table_at_pass.PASS_ITERATIONS; one twin run of the defect per pass and round, the
+   template's run being the second stage's, made once).
 3. **The depth of every pass** at the fused position, with its factors, is kept for the trend
    (trend.py).
 
@@ -211,4 +211,3 @@ def fuse(records: list, model: FinderModel, refine: bool = True, run=twin_runs.r
                                           size.estimate(model, ref.band_scales, ref.band_sigmas, kind, v, band_factors=c),
                                           bool(ok), c))
     return fused
-
